@@ -62,6 +62,34 @@ def test_second_construction_loads_the_cached_library(default_mca, platform):
     assert lib.stat().st_mtime_ns == mtime
 
 
+def test_compiled_predictor_equals_the_casadi_integrator(default_mca):
+    """The library's shooting map (symbolic sensitivities) is the model's ERK step."""
+    mca, rng = default_mca, np.random.default_rng(3)
+    F = mca.model.integrator(0.01)
+    predict = mca.solver.predictor(0.01)
+    for _ in range(10):
+        x = mca.model.state_from_pose(rng.uniform(-0.1, 0.1, 6), rng.uniform(-0.2, 0.2, 6))
+        x[mca.model.idx.vestibular] = rng.normal(0.0, 0.3, mca.model.idx.vestibular.stop
+                                                 - mca.model.idx.vestibular.start)
+        u = rng.uniform(-2.0, 2.0, mca.model.nu)
+        p = [1e-3 * rng.uniform(1, 5), 1e-3 * rng.uniform(1, 5)]
+        np.testing.assert_allclose(predict(x, u, p), np.asarray(F(x, u, p)).ravel(), rtol=1e-12,
+                                   atol=1e-14)
+
+
+def test_symbolic_and_forward_sensitivities_give_the_same_closed_loop(coarse_mca, platform):
+    """Two ways to the same shooting Jacobians: the commands agree to round-off."""
+    from motioncue.cueing.nmpc import Integrator
+
+    fwd = NonlinearMPC(COARSE.replace(integrator=Integrator(sensitivities="forward")), platform)
+    assert fwd.solver.key != coarse_mca.solver.key
+    sc = scenarios.get("slalom")
+    a = simulate(sc, coarse_mca, duration=3.0)
+    b = simulate(sc, fwd, duration=3.0)
+    np.testing.assert_allclose(a.legs, b.legs, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(a.perceived, b.perceived, rtol=0, atol=1e-6)
+
+
 def test_horizon_is_the_shooting_grid(default_mca):
     np.testing.assert_allclose(default_mca.horizon, 0.01 * np.arange(51), rtol=0, atol=1e-12)
 
@@ -80,7 +108,7 @@ def test_feedback_reference_correction_is_exact(default_mca):
         old = np.zeros((N + 1, 6))
         new = np.column_stack([0.3 * np.sin(3 * t), 1.0 + 0 * t, 0 * t, 0.02 * t, 0 * t, 0.05 + 0 * t])
         x0 = mca.model.state_from_pose([0.02, -0.01, 0.0, 0.01, 0.02, 0.0], np.zeros(6))
-        X, U = np.tile(x0, (N + 1, 1)), np.zeros((N, 9))
+        X, U = np.tile(x0, (N + 1, 1)), np.zeros((N, mca.model.nu))
         params = np.tile(mca.model.stage_weights(), (N + 1, 1))
         s.reset()
         s.set_iterate(X, U)
@@ -111,7 +139,7 @@ def test_shift_is_exact_for_a_trajectory_linear_in_time(platform):
                        platform)
     tau = mca.horizon
     X = np.outer(tau, np.ones(mca.model.nx))
-    U = np.outer(tau[:-1], np.ones(9))
+    U = np.outer(tau[:-1], np.ones(mca.model.nu))
     Xs, Us = mca._shifted(X, U)
     inside = tau + 0.01 <= tau[-1]
     np.testing.assert_allclose(Xs[inside, 0], tau[inside] + 0.01, rtol=0, atol=1e-14)

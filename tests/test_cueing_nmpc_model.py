@@ -20,9 +20,12 @@ def platform():
     return StewartPlatform.preset("davsi")
 
 
-@pytest.fixture(scope="module", params=["constraint", "state"])
+@pytest.fixture(scope="module", params=[("constraint", "roll_pitch"), ("state", "roll_pitch"),
+                                        ("constraint", "roll_pitch_yaw")],
+                ids=lambda p: "-".join(p))
 def model(request, platform):
-    return NMPCModel(NMPCConfig(legs=request.param), platform)
+    legs, tilt_axes = request.param
+    return NMPCModel(NMPCConfig(legs=legs, tilt_axes=tilt_axes), platform)
 
 
 def _random_state(model, n=25):
@@ -30,24 +33,28 @@ def _random_state(model, n=25):
     X = np.zeros((n, model.nx))
     X[:, ix.beta_rot] = RNG.uniform(-0.2, 0.2, (n, 3))
     X[:, ix.beta_rot_dot] = RNG.uniform(-0.5, 0.5, (n, 3))
-    X[:, ix.beta_tilt] = RNG.uniform(-0.15, 0.15, (n, 3))
-    X[:, ix.beta_tilt_dot] = RNG.uniform(-0.05, 0.05, (n, 3))
+    X[:, ix.beta_tilt] = RNG.uniform(-0.15, 0.15, (n, model.n_tilt))
+    X[:, ix.beta_tilt_dot] = RNG.uniform(-0.05, 0.05, (n, model.n_tilt))
     X[:, ix.r_p] = RNG.uniform(-0.2, 0.2, (n, 3))
     X[:, ix.v_p] = RNG.uniform(-0.5, 0.5, (n, 3))
     X[:, ix.vestibular] = RNG.normal(0.0, 0.5, (n, ix.vestibular.stop - ix.vestibular.start))
-    U = RNG.uniform(-3.0, 3.0, (n, 9))
+    U = RNG.uniform(-3.0, 3.0, (n, model.nu))
     return X, U
 
 
 def _numpy_path(model, x, u):
     """Perceived output and vestibular derivative from the numpy frames + vestibular model."""
-    ix = model.idx
-    beta = x[ix.beta_rot] + x[ix.beta_tilt]
-    dbeta = x[ix.beta_rot_dot] + x[ix.beta_tilt_dot]
-    ddbeta = u[3:6] + u[6:9]
+    ix, iu = model.idx, model.iu
+    tilt = np.zeros(3)                    # the tilt axes are the first n_tilt of roll, pitch, yaw
+    tilt_rate, tilt_acc = np.zeros(3), np.zeros(3)
+    nt = model.n_tilt
+    tilt[:nt], tilt_rate[:nt], tilt_acc[:nt] = x[ix.beta_tilt], x[ix.beta_tilt_dot], u[iu.tilt]
+    beta = x[ix.beta_rot] + tilt
+    dbeta = x[ix.beta_rot_dot] + tilt_rate
+    ddbeta = u[iu.rot] + tilt_acc
     omega = frames.angular_velocity(beta, dbeta)
     alpha = frames.angular_acceleration(beta, dbeta, ddbeta)
-    f = frames.specific_force_at(model.eye_point, beta, omega, alpha, u[0:3])
+    f = frames.specific_force_at(model.eye_point, beta, omega, alpha, u[iu.a_p])
     w_df = frames.angular_velocity_in_body(beta, omega)
     vm = vestibular.VestibularModel("telban", dt=0.01)          # physical model, continuous A-D
     uv = np.concatenate([f, w_df]) - vm.input_offset
@@ -76,9 +83,9 @@ def test_kinematic_chain_and_legs_match_the_platform(model, platform):
         xdot = np.asarray(model.f_dyn(x, u, [1e-3, 1e-3])).ravel()
         # eq. 30: integrator chains, total acceleration = tilt + rot (eq. 31)
         np.testing.assert_array_equal(xdot[ix.beta_rot], x[ix.beta_rot_dot])
-        np.testing.assert_array_equal(xdot[ix.beta_rot_dot], u[6:9])
-        np.testing.assert_array_equal(xdot[ix.beta_tilt_dot], u[3:6])
-        np.testing.assert_array_equal(xdot[ix.v_p], u[0:3])
+        np.testing.assert_array_equal(xdot[ix.beta_rot_dot], u[model.iu.rot])
+        np.testing.assert_array_equal(xdot[ix.beta_tilt_dot], u[model.iu.tilt])
+        np.testing.assert_array_equal(xdot[ix.v_p], u[model.iu.a_p])
         pose, rate = model.pose_of(x)
         np.testing.assert_allclose(np.asarray(model.f_legs(x)).ravel(), platform.leg_lengths(pose),
                                    rtol=1e-12)
@@ -91,8 +98,9 @@ def test_kinematic_chain_and_legs_match_the_platform(model, platform):
 
 def test_rest_is_an_equilibrium_with_zero_perception(model):
     x = model.state_from_pose(np.zeros(6), np.zeros(6))
-    np.testing.assert_allclose(np.asarray(model.f_perceived(x, np.zeros(9))).ravel(), 0.0, atol=1e-12)
-    np.testing.assert_allclose(np.asarray(model.f_dyn(x, np.zeros(9), [1e-3, 1e-3])).ravel(), 0.0,
+    u = np.zeros(model.nu)
+    np.testing.assert_allclose(np.asarray(model.f_perceived(x, u)).ravel(), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(model.f_dyn(x, u, [1e-3, 1e-3])).ravel(), 0.0,
                                atol=1e-12)
 
 
@@ -101,7 +109,7 @@ def test_held_pitch_gives_the_exact_tilted_gravity(platform):
     m = NMPCModel(NMPCConfig(), platform)
     theta = 0.3
     x = m.state_from_pose([0, 0, 0, 0, theta, 0], np.zeros(6))
-    f_df, _ = m.f_eye(x, np.zeros(9))
+    f_df, _ = m.f_eye(x, np.zeros(m.nu))
     np.testing.assert_allclose(np.asarray(f_df).ravel(),
                                [9.81 * np.sin(theta), 0.0, -9.81 * np.cos(theta)], rtol=1e-12,
                                atol=1e-12)
@@ -199,14 +207,15 @@ def test_grids_and_solver_key():
 def test_state_split_round_trip(platform):
     m = NMPCModel(NMPCConfig(), platform)
     pose, rate = RNG.uniform(-0.2, 0.2, 6), RNG.uniform(-0.3, 0.3, 6)
-    tilt, tilt_rate = RNG.uniform(-0.05, 0.05, 3), RNG.uniform(-0.03, 0.03, 3)
+    tilt, tilt_rate = RNG.uniform(-0.05, 0.05, 2), RNG.uniform(-0.03, 0.03, 2)
     x = m.state_from_pose(pose, rate, tilt, tilt_rate)
     p2, r2 = m.pose_of(x)
     np.testing.assert_allclose(p2, pose, rtol=0, atol=1e-15)
     np.testing.assert_allclose(r2, rate, rtol=0, atol=1e-15)
     # the tilt part is the controller's own; the rest of the attitude is rotation
     np.testing.assert_array_equal(x[m.idx.beta_tilt], tilt)
-    np.testing.assert_allclose(x[m.idx.beta_rot] + tilt, pose[3:], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(x[m.idx.beta_rot] + np.r_[tilt, 0.0], pose[3:], rtol=0, atol=1e-15)
+    assert x[m.idx.beta_rot][2] == pose[5]          # no yaw tilt by default: yaw is all rotation
 
 
 def test_reference_rows_and_stage_scale(platform):
@@ -226,3 +235,18 @@ def test_unstable_integrator_steps_are_refused(platform):
         NMPCModel(NMPCConfig(time_steps=coarse, integrator=Integrator(steps=1, max_step=0.05)),
                   platform)
     assert err.value.field == "integrator.max_step"
+
+
+def test_discrete_map_equals_the_erk_integrator_for_every_step_count(platform):
+    """One expression with the interval and step count as symbols covers a graded grid."""
+    import casadi as ca
+
+    m = NMPCModel(NMPCConfig(), platform)
+    h, n = ca.SX.sym("h"), ca.SX.sym("n")
+    phi = ca.Function("phi", [m.x, m.u, m.p, h, n], [m.discrete_map(h, n, 2, 4)])
+    X, U = _random_state(m, n=5)
+    for x, u in zip(X, U):
+        for hv, nv in ((0.01, 2), (0.05, 3), (0.1, 4)):
+            ref = np.asarray(m.integrator(hv, steps=nv)(x, u, [1e-3, 2e-3])).ravel()
+            got = np.asarray(phi(x, u, [1e-3, 2e-3], hv, nv)).ravel()
+            np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-14)

@@ -12,9 +12,21 @@ Modules
 
 Design choices (measured on the shared 2-core VM; ``benchmarks/nmpc.py`` has the numbers)
 ---------------------------------------------------------------------------------------------
-* **Legs as path constraints** ``h(x) = l(r_p, beta)`` (nx = 30), not as states with eq. 28
-  (nx = 36): same closed loop to 1e-3 in every RMSE, and the smaller state makes both phases
-  cheaper (N = 50, fastest samples: feedback 2.3 vs 2.8 ms, preparation 1.8 vs 2.9 ms). Leg speeds
+* **Tilt on roll and pitch only** (nx = 28, nu = 8; ``tilt_axes="roll_pitch_yaw"`` gives the
+  thesis' 30 and 9): gravity has no yaw component, so the thesis' yaw tilt is a second copy of
+  the yaw rotation. Same closed loop on the lap to four digits in every RMSE and CC; the QP is
+  smaller (``N50_Ts0.01_yaw_tilt`` in the benchmark).
+* **Symbolic shooting sensitivities** (``Integrator.sensitivities``): the ERK steps of an
+  interval are one CasADi expression (interval length and step count as parameters) handed to
+  acados as discrete dynamics, so CasADi differentiates it once and the generated Jacobian
+  exploits the sparse chains and the linear vestibular part. Same tableau and steps as acados'
+  ERK with forward sensitivities (commands equal to 1e-7), and the preparation phase's
+  linearisation is about three times faster (1.4 to 0.45 ms at N = 50). The same compiled map
+  predicts the state one sample ahead (7 us against 0.1 ms for a CasADi call).
+* **Legs as path constraints** ``h(x) = l(r_p, beta)``, not as states with eq. 28
+  (6 more states): same closed loop to 1e-3 in every RMSE, and the smaller state makes both
+  phases cheaper (N = 50, fastest samples: feedback 2.3 vs 2.8 ms, preparation 1.8 vs 2.9 ms,
+  measured with the thesis' layout). Leg speeds
   are bounded as well (the emulator's servos saturate at ``leg_velocity_max``), both soft with
   an exact L1 penalty so every QP is feasible.
 * **Weights per sample**, as the thesis' ACADO setup: acados scales each stage by its

@@ -47,7 +47,7 @@ __all__ = ["AcadosRTISolver", "solver_directory", "STATUS"]
 STATUS = {0: "success", 1: "nan_detected", 2: "maxiter", 3: "minstep", 4: "qp_failure",
           5: "ready"}
 
-_HELPER_VERSION = 3
+_HELPER_VERSION = 4
 
 _HELPER_H = """\
 #ifndef MC_CUSTOM_H_
@@ -69,6 +69,9 @@ _HELPER_C = """\
 #include "acados/ocp_nlp/ocp_nlp_cost_nls.h"
 #include "acados/ocp_nlp/ocp_nlp_sqp_rti.h"
 #include "blasfeo/include/blasfeo_d_aux.h"
+#if MC_DISCRETE
+#include "@NAME@_model/@NAME@_model.h"
+#endif
 #include "blasfeo/include/blasfeo_d_blas.h"
 
 #define MC_NX @NX@
@@ -77,8 +80,9 @@ _HELPER_C = """\
 #define MC_NYE @NYE@
 #define MC_NP @NP@
 #define MC_NREF @NREF@
+#define MC_DISCRETE @DISCRETE@
 
-typedef struct { struct blasfeo_dvec dw; void *raw; } mc_memory;
+typedef struct { struct blasfeo_dvec dw; void *raw; int *iw; double *w; } mc_memory;
 
 int custom_update_init_function(@NAME@_solver_capsule* capsule)
 {
@@ -87,6 +91,14 @@ int custom_update_init_function(@NAME@_solver_capsule* capsule)
     m->raw = malloc(size + 64);
     char *aligned = (char *) m->raw + (64 - ((size_t) m->raw % 64)) % 64;
     blasfeo_create_dvec(MC_NREF, &m->dw, aligned);
+    m->iw = NULL;
+    m->w = NULL;
+#if MC_DISCRETE
+    int sz_arg, sz_res, sz_iw, sz_w;
+    @NAME@_dyn_disc_phi_fun_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    m->iw = (int *) malloc((sz_iw + 1) * sizeof(int));
+    m->w = (double *) malloc((sz_w + 1) * sizeof(double));
+#endif
     capsule->custom_update_memory = m;
     return 0;
 }
@@ -100,7 +112,7 @@ int custom_update_function(@NAME@_solver_capsule* capsule, double* data, int dat
 int custom_update_terminate_function(@NAME@_solver_capsule* capsule)
 {
     mc_memory *m = (mc_memory *) capsule->custom_update_memory;
-    if (m) { free(m->raw); free(m); }
+    if (m) { free(m->raw); free(m->iw); free(m->w); free(m); }
     capsule->custom_update_memory = NULL;
     return 0;
 }
@@ -193,6 +205,20 @@ int @NAME@_mc_solve_full(@NAME@_solver_capsule* c, double *x0, double *u0)
     return status;
 }
 
+/* The shooting map of one interval: out = phi(x, u, p) (DISCRETE dynamics only). */
+int @NAME@_mc_predict(@NAME@_solver_capsule* c, double *x, double *u, double *p, double *out)
+{
+#if MC_DISCRETE
+    mc_memory *m = (mc_memory *) c->custom_update_memory;
+    const double *arg[3] = {x, u, p};
+    double *res[1] = {out};
+    return @NAME@_dyn_disc_phi_fun(arg, res, m->iw, m->w, NULL);
+#else
+    (void) c; (void) x; (void) u; (void) p; (void) out;
+    return -1;
+#endif
+}
+
 /* out: qp_status, qp_iter of the last QP */
 int @NAME@_mc_qp_stats(@NAME@_solver_capsule* c, double *out)
 {
@@ -251,7 +277,18 @@ class AcadosRTISolver:
         self.model = model
         cfg = model.config
         self.N = cfg.N
-        self.nx, self.nu, self.np_ = model.nx, model.nu, model.np_
+        self.nx, self.nu = model.nx, model.nu
+        # parameters: the model's (adaptive weights), then with symbolic sensitivities the
+        # interval length and step count of each node's discrete map
+        self.np_model = model.np_
+        self.discrete = cfg.integrator.sensitivities == "symbolic"
+        if self.discrete:
+            h = np.asarray(cfg.time_steps, dtype=float)
+            n = np.array([cfg.integrator.steps_for(v) for v in h], dtype=float)
+            self._grid = np.column_stack([np.r_[h, h[-1]], np.r_[n, n[-1]]])
+        else:
+            self._grid = np.zeros((cfg.N + 1, 0))
+        self.np_ = self.np_model + self._grid.shape[1]
         self.ny, self.ny_e = model.ny, model.ny_e
         self.n_ref = 6
         self.key = _acados.config_hash(cfg.solver_key(), model.description(), _HELPER_VERSION,
@@ -303,9 +340,17 @@ class AcadosRTISolver:
         am = ac.AcadosModel()
         am.name = self.name
         am.x, am.u, am.p = m.x, m.u, m.p
-        am.xdot = ca.SX.sym("xdot", m.nx)
-        am.f_expl_expr = m.xdot
-        am.f_impl_expr = am.xdot - m.xdot
+        integ = cfg.integrator
+        steps = [integ.steps_for(h) for h in cfg.time_steps]
+        if integ.sensitivities == "symbolic":
+            # one discrete map for all intervals; its length and step count are parameters
+            h, n = ca.SX.sym("h"), ca.SX.sym("n")
+            am.p = ca.vertcat(m.p, h, n)
+            am.disc_dyn_expr = m.discrete_map(h, n, min(steps), max(steps))
+        else:
+            am.xdot = ca.SX.sym("xdot", m.nx)
+            am.f_expl_expr = m.xdot
+            am.f_impl_expr = am.xdot - m.xdot
         am.cost_y_expr = m.y
         am.cost_y_expr_e = m.y_e
         if m.nh:
@@ -313,7 +358,7 @@ class AcadosRTISolver:
             am.con_h_expr_e = m.h
         ocp.model = am
         ocp.dims.N = cfg.N
-        ocp.parameter_values = m.stage_weights()
+        ocp.parameter_values = self._full_params(m.stage_weights()[None, :])[0]
 
         ocp.cost.cost_type = "NONLINEAR_LS"
         ocp.cost.cost_type_e = "NONLINEAR_LS"
@@ -356,10 +401,12 @@ class AcadosRTISolver:
         s = cfg.solver
         so.nlp_solver_type = "SQP_RTI"
         so.hessian_approx = "GAUSS_NEWTON"
-        so.integrator_type = "ERK"
-        so.sim_method_num_stages = cfg.integrator.order
-        so.sim_method_num_steps = np.array([cfg.integrator.steps_for(h) for h in cfg.time_steps],
-                                           dtype=np.int64)
+        if integ.sensitivities == "symbolic":
+            so.integrator_type = "DISCRETE"
+        else:
+            so.integrator_type = "ERK"
+            so.sim_method_num_stages = integ.order
+            so.sim_method_num_steps = np.array(steps, dtype=np.int64)
         so.qp_solver = s.qp_solver
         so.hpipm_mode = s.hpipm_mode
         so.qp_solver_cond_N = s.qp_cond_n if s.qp_cond_n is not None else max(1, cfg.N // 5)
@@ -379,10 +426,14 @@ class AcadosRTISolver:
         ocp.code_export_directory = str(self.directory)
         return ocp
 
+    def _full_params(self, params: np.ndarray) -> np.ndarray:
+        """Model parameters (M, np_model) of the first M nodes with the grid columns added."""
+        return np.hstack([params, self._grid[:params.shape[0]]])
+
     def _write_helper(self) -> None:
         subs = {"@NAME@": self.name, "@NX@": str(self.nx), "@NU@": str(self.nu),
                 "@NY@": str(self.ny), "@NYE@": str(self.ny_e), "@NP@": str(self.np_),
-                "@NREF@": str(self.n_ref)}
+                "@NREF@": str(self.n_ref), "@DISCRETE@": str(int(self.discrete))}
         for fname, text in (("mc_custom.h", _HELPER_H), ("mc_custom.c", _HELPER_C)):
             for k, v in subs.items():
                 text = text.replace(k, v)
@@ -407,6 +458,7 @@ class AcadosRTISolver:
         self._c_prepare = fn("mc_prepare")
         self._c_solve_full = fn("mc_solve_full", dp, dp)
         self._c_qp_stats = fn("mc_qp_stats", dp)
+        self._c_predict = fn("mc_predict", dp, dp, dp, dp)
         reset = getattr(lib, f"{self.name}_acados_reset")
         reset.argtypes = [c_void_p, c_int]
         reset.restype = c_int
@@ -418,12 +470,16 @@ class AcadosRTISolver:
         self.yref = np.zeros((N, self.ny))
         self.yref_e = np.zeros(self.ny_e)
         self.params = np.zeros((N + 1, self.np_))
+        self.params[:, self.np_model:] = self._grid
         self.dw = np.zeros((N + 1, self.n_ref))
         self.x0 = np.zeros(self.nx)
         self.u0 = np.zeros(self.nu)
         self._qp = np.zeros(2)
+        self._px, self._pu = np.zeros(self.nx), np.zeros(self.nu)
+        self._pp, self._pout = np.zeros(self.np_), np.zeros(self.nx)
         self._p = {k: _ptr(getattr(self, k)) for k in
-                   ("X", "U", "yref", "yref_e", "params", "dw", "x0", "u0", "_qp")}
+                   ("X", "U", "yref", "yref_e", "params", "dw", "x0", "u0", "_qp",
+                    "_px", "_pu", "_pp", "_pout")}
         self._W_ref = self.model.W[:self.n_ref] / self.model.config.dt
         self._W_ref_e = self.model.W_e[:self.n_ref].copy()
 
@@ -433,7 +489,7 @@ class AcadosRTISolver:
         self.yref[:, :self.n_ref] = perceived[:self.N]
         self.yref_e[:self.n_ref] = perceived[self.N]
         if params is not None:
-            self.params[:] = params
+            self.params[:, :self.np_model] = params
         self._c_set_reference(self._capsule, self._p["yref"], self._p["yref_e"],
                               self._p["params"] if params is not None else None)
 
@@ -476,6 +532,30 @@ class AcadosRTISolver:
         self.x0[:] = x0
         status = self._c_solve_full(self._capsule, self._p["x0"], self._p["u0"])
         return int(status), self.u0
+
+    def predictor(self, h: float):
+        """``F(x, u, p) -> x_next`` over ``h`` seconds in compiled code, or None.
+
+        With symbolic sensitivities the solver library holds the shooting map with the
+        interval length and step count as parameters; this calls it for ``h`` (a few
+        microseconds, against about 0.1 ms for a CasADi call from Python).
+        """
+        if not self.discrete:
+            return None
+        grid = np.array([h, self.model.config.integrator.steps_for(h)], dtype=float)
+        k = self.np_model
+        f, cap, ptr = self._c_predict, self._capsule, self._p
+
+        def predict(x, u, p):
+            self._px[:] = x
+            self._pu[:] = u
+            self._pp[:k] = p
+            self._pp[k:] = grid
+            if f(cap, ptr["_px"], ptr["_pu"], ptr["_pp"], ptr["_pout"]) != 0:
+                self._pout[:] = np.nan
+            return self._pout.copy()
+
+        return predict
 
     def qp_stats(self) -> tuple[int, int]:
         """``(qp_status, qp_iterations)`` of the last QP."""

@@ -89,7 +89,8 @@ class CostWeights:
     accel: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)
     """Input weight on the P0 acceleration a_p [1/(m/s^2)^2] (not given by the thesis)."""
     tilt_accel: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)
-    """Input weight on the tilt Euler accelerations [1/(rad/s^2)^2] (not given by the thesis)."""
+    """Input weight on the tilt Euler accelerations (roll, pitch, yaw; yaw only with
+    ``tilt_axes="roll_pitch_yaw"``) [1/(rad/s^2)^2] (not given by the thesis)."""
     rot_accel: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)
     """Input weight on the rotational Euler accelerations [1/(rad/s^2)^2]."""
     terminal: float = 10.0
@@ -218,10 +219,19 @@ class Integrator:
     """Least number of steps per interval (the thesis: 2)."""
     max_step: float = 0.01
     """Longest integrator step [s]."""
+    sensitivities: Literal["symbolic", "forward"] = "symbolic"
+    """How the acados solver gets the shooting Jacobians. ``"symbolic"``: the ERK steps are
+    written out as one discrete map per interval (interval length and step count as
+    parameters) and CasADi differentiates it once, so the generated code exploits the sparsity
+    of the chains and the linear vestibular part; ``"forward"``: acados' own ERK integrator
+    with forward sensitivities (dense, nx + nu directions). Both integrate the same tableau
+    with the same steps; the first is measured faster (``motioncue bench nmpc``). On a graded
+    grid every interval then costs as many steps as the longest."""
 
     def __post_init__(self):
         if self.order not in _ERK_ORDERS:
             raise ConfigError("integrator.order", self.order, "1, 2 or 4")
+        choice("integrator.sensitivities", self.sensitivities, ("symbolic", "forward"))
         positive_int("integrator.steps", self.steps)
         positive_float("integrator.max_step", self.max_step, unit="s")
 
@@ -353,6 +363,10 @@ class NMPCConfig:
     """``"full"``: eq. A.17/A.18 as published (12 states with Telban's set); ``"reduced"``:
     without the canal adaptation and the otolith's fast pole (6 states), a smaller QP that is
     indistinguishable in the 0.05-5 Hz band."""
+    tilt_axes: Literal["roll_pitch", "roll_pitch_yaw"] = "roll_pitch"
+    """Axes with a tilt part (eq. 30-33): roll and pitch, the two that tilt coordination can
+    use; ``"roll_pitch_yaw"`` adds the thesis' yaw tilt, which gravity does not see (A.4) and
+    which costs two states and an input (see :mod:`.model`)."""
     g: float = 9.81
     """Gravity [m/s^2]."""
     weights: CostWeights = field(default_factory=CostWeights)
@@ -386,6 +400,7 @@ class NMPCConfig:
         choice("legs", self.legs, _LEG_MODELS)
         choice("vestibular", self.vestibular, ("telban", "reid", "ormsby"))
         choice("vestibular_order", self.vestibular_order, ("full", "reduced"))
+        choice("tilt_axes", self.tilt_axes, ("roll_pitch", "roll_pitch_yaw"))
         positive_float("g", self.g, unit="m/s^2")
         for name, kind in (("weights", CostWeights), ("adaptive", AdaptiveWeights),
                            ("constraints", Constraints), ("integrator", Integrator),

@@ -56,6 +56,9 @@ class NonlinearMPC:
     defer_preparation : bool
         Run the preparation phase at the start of the next step instead of at the end of
         this one (for servers that send the command first).
+    record_cost : bool
+        Evaluate the NLP cost of every solution for :meth:`diagnostics` (``"cost"``; about
+        0.07 ms per step with acados, so off by default and NaN then).
 
     Attributes
     ----------
@@ -76,7 +79,7 @@ class NonlinearMPC:
     name = "nmpc"
 
     def __init__(self, config: NMPCConfig | None = None, platform=None,
-                 defer_preparation: bool = False):
+                 defer_preparation: bool = False, record_cost: bool = False):
         if config is None:
             config = NMPCConfig()
         if not isinstance(config, NMPCConfig):
@@ -88,6 +91,7 @@ class NonlinearMPC:
         self.config = config
         self.platform = platform
         self.defer_preparation = bool(defer_preparation)
+        self.record_cost = bool(record_cost)
         self.dt = config.dt
         self.model = NMPCModel(config, platform)
         self.horizon = np.concatenate([[0.0], np.cumsum(config.time_steps)])
@@ -99,7 +103,10 @@ class NonlinearMPC:
             from .ipopt_solver import IpoptSolver
 
             self.solver = IpoptSolver(self.model)
-        self._predict = self.model.integrator(self.dt)
+        # the one-sample prediction of the state: compiled when the solver has it
+        predictor = getattr(self.solver, "predictor", None)
+        self._predict = (predictor(self.dt) if predictor is not None else None) \
+            or self.model.integrator(self.dt)
         self._shift_tables()
         self._leg_min, self._leg_max = self.model.leg_min, self.model.leg_max
         self.reset(None)
@@ -219,7 +226,8 @@ class NonlinearMPC:
             X[0] = x_next
             self.solver.reset()
         else:
-            self._diag["cost"] = self.solver.cost()
+            if self.record_cost:
+                self._diag["cost"] = self.solver.cost()
             Xs, Us = self.solver.get_iterate()
             self._plan = (Xs.copy(), Us.copy())
             X, U = self._shifted(Xs, Us)
@@ -294,12 +302,13 @@ class NonlinearMPC:
         pose, rate = m.pose_of(x0)
         acc = -wn * wn * pose - 2.0 * wn * rate
         u = np.zeros(m.nu)
-        u[0:3] = np.clip(acc[0:3], m.lbu[0:3], m.ubu[0:3])
-        # the whole attitude acceleration goes to the rotational part (no tilt-rate limit)
-        ix = m.idx
-        tilt_dd = -x0[ix.beta_tilt_dot] / self.dt
-        u[3:6] = np.clip(tilt_dd, m.lbu[3:6], m.ubu[3:6])
-        u[6:9] = np.clip(acc[3:6] - u[3:6], m.lbu[6:9], m.ubu[6:9])
+        iu = m.iu
+        u[iu.a_p] = np.clip(acc[0:3], m.lbu[iu.a_p], m.ubu[iu.a_p])
+        # the tilt rates stop within a sample; the rotational part (no tilt-rate limit) takes
+        # the rest of the attitude acceleration
+        tilt_dd = -x0[m.idx.beta_tilt_dot] / self.dt
+        u[iu.tilt] = np.clip(tilt_dd, m.lbu[iu.tilt], m.ubu[iu.tilt])
+        u[iu.rot] = np.clip(acc[3:6] - m.tilt_map @ u[iu.tilt], m.lbu[iu.rot], m.ubu[iu.rot])
         return u
 
     def _command(self, x0: np.ndarray, u0: np.ndarray) -> PlatformCommand:

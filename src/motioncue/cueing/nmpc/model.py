@@ -9,8 +9,8 @@ States (``nx = 18 + n_vestibular`` [+ 6 with legs as states]), in this order:
 =================  ====  =============================================================
 ``beta_rot``       3     rotational part of the Euler angles (roll, pitch, yaw) [rad]
 ``beta_rot_dot``   3     its Euler rates [rad/s]
-``beta_tilt``      3     tilt part of the Euler angles [rad] (eq. 31: total = rot + tilt)
-``beta_tilt_dot``  3     its Euler rates [rad/s] (hard-bounded, Table 1 / eq. 40)
+``beta_tilt``      nt    tilt part of the Euler angles [rad] (eq. 31: total = rot + tilt)
+``beta_tilt_dot``  nt    its Euler rates [rad/s] (hard-bounded, Table 1 / eq. 40)
 ``r_p``            3     P0 position relative to neutral, IF [m]
 ``v_p``            3     P0 velocity, IF [m/s]
 ``x_canal``        3 nc  canal states (roll, pitch, yaw), physical model
@@ -18,8 +18,14 @@ States (``nx = 18 + n_vestibular`` [+ 6 with legs as states]), in this order:
 ``legs``           6     leg lengths [m] (only with ``legs="state"``, eq. 28)
 =================  ====  =============================================================
 
-Inputs (``nu = 9``, eq. 33): ``a_p`` (3) P0 acceleration in IF [m/s^2], ``beta_tilt_ddot``
-(3) and ``beta_rot_ddot`` (3) Euler accelerations [rad/s^2].
+Inputs (``nu = 6 + nt``, eq. 33): ``a_p`` (3) P0 acceleration in IF [m/s^2],
+``beta_tilt_ddot`` (nt) and ``beta_rot_ddot`` (3) Euler accelerations [rad/s^2].
+
+``nt`` is the number of tilt axes (:attr:`NMPCConfig.tilt_axes`): 2 by default, roll and pitch.
+Gravity has no component about the vertical, so a yaw "tilt" cues nothing (thesis A.4: "the yaw
+angle does not affect the tilt coordination"); in eq. 30-33 it is a second copy of the yaw
+rotation with the same weights, which only enlarges the QP (by two states and an input, about
+a fifth of the QP time at N = 50). ``tilt_axes="roll_pitch_yaw"`` keeps the thesis' three.
 
 The vestibular states are those of the *physical* model: the otoliths see the deviation of
 the eye-point specific force from upright 1 g, ``f_DF - (0, 0, -g)``, with ``f_DF`` from
@@ -27,11 +33,11 @@ eq. 21 with gravity (:func:`motioncue.frames.specific_force_at`), so tilt coordi
 out of the rotation exactly instead of the small-angle eq. 13-14; the canals see the
 eye-point angular velocity in DF.
 
-Cost residual (nonlinear least squares, eq. 36-39), ``y`` with ``ny = 39``:
-``f_hat (3), omega_hat (3)`` (tracked against the preview), ``beta_rot_dot, beta_rot,
-beta_tilt_dot, beta_tilt`` (3 each), ``sqrt(W_vp) v_p, sqrt(W_rp) r_p`` (3 each; the adaptive
-weights live inside the residual so the weight matrix stays constant), ``legs - l_neutral``
-(6) and ``u`` (9). The terminal residual is the first 30 entries at ``u = 0``.
+Cost residual (nonlinear least squares, eq. 36-39), ``y`` with ``ny = 27 + 2 nt + nu``:
+``f_hat (3), omega_hat (3)`` (tracked against the preview), ``beta_rot_dot, beta_rot`` (3
+each), ``beta_tilt_dot, beta_tilt`` (nt each), ``sqrt(W_vp) v_p, sqrt(W_rp) r_p`` (3 each; the
+adaptive weights live inside the residual so the weight matrix stays constant),
+``legs - l_neutral`` (6) and ``u`` (nu). The terminal residual is the state part at ``u = 0``.
 
 Parameters ``p = (W_rp, W_vp)`` carry the weights of each node: the neutral ones
 (``"constant"``), eq. 45 at the measured legs (``"measured"``, the thesis) or eq. 45 at the
@@ -49,7 +55,7 @@ from ...errors import ConfigError
 from .config import NMPCConfig
 from .weights import WeightLaw, calibrate
 
-__all__ = ["StateIndex", "NMPCModel", "erk_step", "TABLEAUS", "STABILITY_LIMIT"]
+__all__ = ["StateIndex", "InputIndex", "NMPCModel", "erk_step", "TABLEAUS", "STABILITY_LIMIT"]
 
 #: Real-axis stability limits ``|h lambda|`` of the explicit tableaus (Euler, midpoint: 2; RK4:
 #: 2.785).
@@ -79,6 +85,16 @@ class StateIndex:
     vestibular: slice
     legs: slice | None
     nx: int
+
+
+@dataclass(frozen=True)
+class InputIndex:
+    """Slices of the input vector."""
+
+    a_p: slice
+    tilt: slice
+    rot: slice
+    nu: int
 
 
 def erk_step(f, x, u, p, h: float, order: int, steps: int):
@@ -179,18 +195,25 @@ class NMPCModel:
         nc = sum(m.n_states for m in canals)
         nv = Av.shape[0]
         with_legs = config.legs == "state"
-        nx = 18 + nv + (6 if with_legs else 0)
+        nt = 2 if config.tilt_axes == "roll_pitch" else 3
+        k = 12 + 2 * nt                      # kinematic states
+        nx = k + nv + (6 if with_legs else 0)
         self.idx = StateIndex(
-            beta_rot=slice(0, 3), beta_rot_dot=slice(3, 6), beta_tilt=slice(6, 9),
-            beta_tilt_dot=slice(9, 12), r_p=slice(12, 15), v_p=slice(15, 18),
-            canal=slice(18, 18 + nc), otolith=slice(18 + nc, 18 + nv),
-            vestibular=slice(18, 18 + nv), legs=slice(18 + nv, nx) if with_legs else None, nx=nx)
-        self.nx, self.nu = nx, 9
+            beta_rot=slice(0, 3), beta_rot_dot=slice(3, 6), beta_tilt=slice(6, 6 + nt),
+            beta_tilt_dot=slice(6 + nt, 6 + 2 * nt), r_p=slice(k - 6, k - 3), v_p=slice(k - 3, k),
+            canal=slice(k, k + nc), otolith=slice(k + nc, k + nv),
+            vestibular=slice(k, k + nv), legs=slice(k + nv, nx) if with_legs else None, nx=nx)
+        nu = 6 + nt
+        self.iu = InputIndex(a_p=slice(0, 3), tilt=slice(3, 3 + nt), rot=slice(3 + nt, nu), nu=nu)
+        self.n_tilt = nt
+        #: (3, nt) map from the tilt angles to the Euler angles (roll, pitch[, yaw])
+        self.tilt_map = np.eye(3)[:, :nt]
+        self.nx, self.nu = nx, nu
         self.law: WeightLaw = calibrate(config.adaptive, self.leg_min, self.leg_max,
                                         self.neutral_legs)
 
         x = ca.SX.sym("x", nx)
-        u = ca.SX.sym("u", 9)
+        u = ca.SX.sym("u", nu)
         p = ca.SX.sym("p", 2)
         self.x, self.u, self.p = x, u, p
         self.np_ = 2
@@ -199,11 +222,13 @@ class NMPCModel:
         b_tilt, db_tilt = x[ix.beta_tilt], x[ix.beta_tilt_dot]
         r_p, v_p = x[ix.r_p], x[ix.v_p]
         xv = x[ix.vestibular]
-        a_p, dd_tilt, dd_rot = u[0:3], u[3:6], u[6:9]
+        iu = self.iu
+        a_p, dd_tilt, dd_rot = u[iu.a_p], u[iu.tilt], u[iu.rot]
+        E = ca.DM(self.tilt_map)
 
-        beta = b_rot + b_tilt
-        dbeta = db_rot + db_tilt
-        ddbeta = dd_rot + dd_tilt
+        beta = b_rot + ca.mtimes(E, b_tilt)
+        dbeta = db_rot + ca.mtimes(E, db_tilt)
+        ddbeta = dd_rot + ca.mtimes(E, dd_tilt)
         pose = ca.vertcat(r_p, beta)
         pose_rate = ca.vertcat(v_p, dbeta)
 
@@ -236,12 +261,12 @@ class NMPCModel:
         state_res = [perceived, db_rot, b_rot, db_tilt, b_tilt, ca.sqrt(w_v) * v_p,
                      ca.sqrt(w_r) * r_p, legs - ca.DM(self.neutral_legs)]
         self.y = ca.vertcat(*state_res, u)
-        self.y_e = ca.substitute(ca.vertcat(*state_res), u, ca.DM.zeros(9))
+        self.y_e = ca.substitute(ca.vertcat(*state_res), u, ca.DM.zeros(nu))
         self.ny, self.ny_e = int(self.y.shape[0]), int(self.y_e.shape[0])
         w_state = np.concatenate([
             w.perceived_force, w.perceived_rate, [w.rot_rate] * 3, [w.rot_angle] * 3,
-            [w.tilt_rate] * 3, [w.tilt_angle] * 3, np.ones(6), [w.legs] * 6])
-        self.W = np.concatenate([w_state, w.accel, w.tilt_accel, w.rot_accel])
+            [w.tilt_rate] * nt, [w.tilt_angle] * nt, np.ones(6), [w.legs] * 6])
+        self.W = np.concatenate([w_state, w.accel, w.tilt_accel[:nt], w.rot_accel])
         self.W_e = w.terminal * w_state
         #: factor of each stage cost: dt_k / dt (1 on a uniform grid, as in the thesis)
         self.stage_scale = np.asarray(config.time_steps, dtype=float) / config.dt
@@ -268,7 +293,7 @@ class NMPCModel:
 
         # Box bounds: tilt rates hard (eq. 40); legs soft when they are states.
         tilt = np.asarray(c.tilt_rate if c.tilt_rate is not None
-                          else vestibular.TILT_RATE_LIMITS.as_array(), dtype=float)
+                          else vestibular.TILT_RATE_LIMITS.as_array(), dtype=float)[:nt]
         self.tilt_rate_limits = tilt
         idxbx = list(range(ix.beta_tilt_dot.start, ix.beta_tilt_dot.stop))
         lbx, ubx = list(-tilt), list(tilt)
@@ -279,7 +304,7 @@ class NMPCModel:
         self.idxbx = np.array(idxbx, dtype=int)
         self.lbx, self.ubx = np.array(lbx), np.array(ubx)
         #: positions in idxbx of the soft bounds (the legs), empty otherwise
-        self.soft_bx = np.arange(3, 9) if with_legs else np.zeros(0, dtype=int)
+        self.soft_bx = np.arange(nt, nt + 6) if with_legs else np.zeros(0, dtype=int)
         self.soft_h = np.arange(self.nh)
 
         ref = getattr(platform.limits, "reference", None)
@@ -291,11 +316,11 @@ class NMPCModel:
             ang = ref.acceleration_max[3:] if ref is not None else np.deg2rad([260.0, 260.0, 510.0])
         self.accel_limits = np.asarray(acc, dtype=float)
         self.angular_accel_limits = np.asarray(ang, dtype=float)
-        self.lbu = -np.concatenate([self.accel_limits, self.angular_accel_limits,
+        self.lbu = -np.concatenate([self.accel_limits, self.angular_accel_limits[:nt],
                                     self.angular_accel_limits])
         self.ubu = -self.lbu
         # General linear constraint on the total Euler acceleration, tilt + rot.
-        self.D_g = np.hstack([np.zeros((3, 3)), np.eye(3), np.eye(3)])
+        self.D_g = np.hstack([np.zeros((3, 3)), self.tilt_map, np.eye(3)])
         self.lg, self.ug = -self.angular_accel_limits, self.angular_accel_limits
 
         # Functions used by the controller, the IPOPT backend and the tests.
@@ -329,6 +354,19 @@ class NMPCModel:
         xn = erk_step(self.f_dyn, self.x, self.u, self.p, h, cfg.order, n)
         return ca.Function("F", [self.x, self.u, self.p], [xn])
 
+    def discrete_map(self, h, n, n_min: int, n_max: int):
+        """The ERK map of one interval as an expression of ``x, u, p`` and the symbols ``h``
+        (interval length) and ``n`` (step count, ``n_min <= n <= n_max``): ``n_max`` steps of
+        ``h / n`` of which the first ``n`` act, so one expression serves every interval of a
+        graded grid. Equals :meth:`integrator` ``(h, n)``."""
+        ca = self._ca
+        cfg = self.config.integrator
+        x = self.x
+        for j in range(n_max):
+            step = erk_step(self.f_dyn, x, self.u, self.p, h / n, cfg.order, 1)
+            x = step if j < n_min else ca.if_else(j < n, step, x)
+        return x
+
     # ------------------------------------------------------------------ helpers
     def state_from_pose(self, pose, pose_rate, tilt=None, tilt_rate=None, vest=None) -> np.ndarray:
         """A state vector from a measured pose and rate.
@@ -341,11 +379,12 @@ class NMPCModel:
         x = np.zeros(self.nx)
         pose = np.asarray(pose, dtype=float)
         pose_rate = np.asarray(pose_rate, dtype=float)
-        tilt = np.zeros(3) if tilt is None else np.asarray(tilt, dtype=float)
-        tilt_rate = np.zeros(3) if tilt_rate is None else np.asarray(tilt_rate, dtype=float)
+        nt, E = self.n_tilt, self.tilt_map
+        tilt = np.zeros(nt) if tilt is None else np.asarray(tilt, dtype=float)
+        tilt_rate = np.zeros(nt) if tilt_rate is None else np.asarray(tilt_rate, dtype=float)
         x[ix.beta_tilt], x[ix.beta_tilt_dot] = tilt, tilt_rate
-        x[ix.beta_rot] = pose[3:6] - tilt
-        x[ix.beta_rot_dot] = pose_rate[3:6] - tilt_rate
+        x[ix.beta_rot] = pose[3:6] - E @ tilt
+        x[ix.beta_rot_dot] = pose_rate[3:6] - E @ tilt_rate
         x[ix.r_p], x[ix.v_p] = pose[0:3], pose_rate[0:3]
         if vest is not None:
             x[ix.vestibular] = vest
@@ -357,16 +396,18 @@ class NMPCModel:
         """``(pose, pose_rate)`` of state(s) ``x`` (..., nx)."""
         x = np.asarray(x, dtype=float)
         ix = self.idx
-        beta = x[..., ix.beta_rot] + x[..., ix.beta_tilt]
-        dbeta = x[..., ix.beta_rot_dot] + x[..., ix.beta_tilt_dot]
+        Et = self.tilt_map.T
+        beta = x[..., ix.beta_rot] + x[..., ix.beta_tilt] @ Et
+        dbeta = x[..., ix.beta_rot_dot] + x[..., ix.beta_tilt_dot] @ Et
         return (np.concatenate([x[..., ix.r_p], beta], axis=-1),
                 np.concatenate([x[..., ix.v_p], dbeta], axis=-1))
 
-    @staticmethod
-    def pose_accel_of(u) -> np.ndarray:
-        """``pose_accel`` (a_p, total Euler acceleration) of input(s) ``u`` (..., 9)."""
+    def pose_accel_of(self, u) -> np.ndarray:
+        """``pose_accel`` (a_p, total Euler acceleration) of input(s) ``u`` (..., nu)."""
         u = np.asarray(u, dtype=float)
-        return np.concatenate([u[..., 0:3], u[..., 3:6] + u[..., 6:9]], axis=-1)
+        iu = self.iu
+        return np.concatenate([u[..., iu.a_p], u[..., iu.rot] + u[..., iu.tilt] @ self.tilt_map.T],
+                              axis=-1)
 
     def reference_rows(self, perceived) -> np.ndarray:
         """Stage references (M, ny): the perceived preview in the first six columns, zeros else."""
@@ -395,5 +436,5 @@ class NMPCModel:
             "angular_accel_limits": self.angular_accel_limits.tolist(),
             "tilt_rate_limits": self.tilt_rate_limits.tolist(),
             "vestibular": [m.tolist() for m in self.vestibular_matrices],
-            "nx": self.nx, "ny": self.ny, "nh": self.nh, "model_version": 1,
+            "nx": self.nx, "nu": self.nu, "ny": self.ny, "nh": self.nh, "model_version": 2,
         }
