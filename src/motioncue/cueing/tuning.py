@@ -16,12 +16,13 @@ The scenario inputs are scaled with :func:`motioncue.reference.scale_signals` (e
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._validate import positive_float
-from ..errors import ConfigError, InputDataError
+from ..errors import ConfigError
 from ..protocol import CueingInput, neutral_state
 
 __all__ = ["TuningReport", "tune", "run_open_loop", "leg_usage", "build"]
@@ -143,33 +144,30 @@ def leg_usage(platform, poses, margin: float = 0.0):
     return legs, np.maximum(ext, ret)
 
 
-def _scenario_arrays(scenario, dt: float):
-    """``(name, t, f, omega)`` of a scenario (or a name for motioncue.scenarios), on the grid dt."""
-    name = "custom"
-    if isinstance(scenario, str):
-        from .. import scenarios
+def _scenario(scenario):
+    """A :class:`~motioncue.scenarios.Scenario` from a scenario, a name or an object with
+    ``t``, ``f`` and ``omega`` (validated by the Scenario)."""
+    from ..scenarios import Scenario, get
 
-        name = scenario
-        scenario = scenarios.get(scenario)
-    name = getattr(scenario, "name", name)
+    if isinstance(scenario, str):
+        return get(scenario)
+    if isinstance(scenario, Scenario):
+        return scenario
     try:
-        t = np.asarray(scenario.t, dtype=float)
-        f = np.asarray(scenario.f, dtype=float)
-        omega = np.asarray(scenario.omega, dtype=float)
+        return Scenario(name=str(getattr(scenario, "name", "custom")), t=scenario.t,
+                        f=scenario.f, omega=scenario.omega)
     except AttributeError:
         raise ConfigError("scenario", scenario, "a Scenario with t, f (n, 3) and omega (n, 3), "
                           "or a scenario name") from None
-    if t.ndim != 1 or f.shape != (t.size, 3) or omega.shape != (t.size, 3) or t.size < 2:
-        raise InputDataError("scenario", f"needs t (n,), f (n, 3), omega (n, 3); got "
-                             f"{t.shape}, {f.shape}, {omega.shape}")
-    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(omega)) and np.all(np.diff(t) > 0)):
-        raise InputDataError("scenario", "has non-finite samples or non-increasing time")
-    if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-9):
-        grid = np.arange(t[0], t[-1] + 0.5 * dt, dt)
-        f = np.column_stack([np.interp(grid, t, f[:, i]) for i in range(3)])
-        omega = np.column_stack([np.interp(grid, t, omega[:, i]) for i in range(3)])
-        t = grid
-    return str(name), t, f, omega
+
+
+def _scenario_arrays(scenario, dt: float):
+    """``(name, t, f, omega)`` of a scenario (see :func:`_scenario`) on the grid ``dt``
+    (:meth:`motioncue.scenarios.Scenario.resample` when the scenario's own grid differs)."""
+    scenario = _scenario(scenario)
+    if not math.isclose(scenario.dt, dt, rel_tol=1e-6):
+        scenario = scenario.resample(dt)
+    return scenario.name, np.asarray(scenario.t), np.asarray(scenario.f), np.asarray(scenario.omega)
 
 
 def tune(mca_config, platform, scenario, reference_scale: float = 0.5, margin: float = 0.005,
@@ -298,20 +296,18 @@ def perceived_error(config, platform, scenario, reference_scale: float = 0.5) ->
     the six channels of RMSE / perception threshold (table A.3), so a channel counts by how far
     its error is from being felt.
     """
-    from ..reference import ReferenceConfig
+    from ..reference import ReferenceConfig, build_reference
     from ..simulation import eye_point_motion
     from ..vestibular import THRESHOLDS
 
-    _, t, f, omega = _scenario_arrays(scenario, config.dt)
-    f_s, w_s = _scaled_inputs(f, omega, reference_scale)
-    poses = run_open_loop(config, f_s, w_s, t[0])
+    ref = build_reference(_scenario(scenario), ReferenceConfig(scale=reference_scale),
+                          dt=config.dt)
+    poses = run_open_loop(config, ref.f_scaled, ref.omega_scaled, ref.t[0])
     rates = np.gradient(poses, config.dt, axis=0)
     accels = np.gradient(rates, config.dt, axis=0)
     sim_f, sim_w = eye_point_motion(poses, rates, accels, platform.geometry.eye_point)
-    model = ReferenceConfig().vestibular_model(config.dt)
-    felt = model.simulate(np.hstack([sim_f, sim_w]))
-    ref = model.simulate(np.hstack([f_s, w_s]))
-    rmse = np.sqrt(np.mean((felt - ref) ** 2, axis=0))
+    felt = ref.config.vestibular_model(config.dt).simulate(np.hstack([sim_f, sim_w]))
+    rmse = np.sqrt(np.mean((felt - ref.perceived_scaled) ** 2, axis=0))
     return float(np.sum(rmse / THRESHOLDS.as_array()))
 
 
