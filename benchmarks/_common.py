@@ -34,3 +34,39 @@ def machine() -> dict:
 
     return {"python": _pyplatform.python_version(), "cpus": os.cpu_count(),
             "processor": _pyplatform.processor() or _pyplatform.machine()}
+
+
+def jitter_floor(work_s: float = 0.003, samples: int = 2000) -> dict:
+    """The machine's own spread: wall time of one fixed, deterministic workload repeated.
+
+    The workload (a chain of 120 x 120 matrix products, single thread) is sized to about
+    ``work_s`` seconds, the order of a controller step. Whatever spread it shows (p99 over
+    median) comes from the machine (hypervisor, caches, clocks), not from the code, so it is the
+    floor under any p99 measured on the same machine. Call it in a pinned process.
+    """
+    import gc
+    import time
+
+    a = np.random.default_rng(0).random((120, 120))
+
+    def work(n):
+        x = a
+        for _ in range(n):
+            x = a @ x
+            x /= np.abs(x).max()
+
+    tic = time.perf_counter()
+    work(200)
+    reps = max(1, int(round(200 * work_s / (time.perf_counter() - tic))))
+    gc.disable()
+    try:
+        t = []
+        for _ in range(samples):
+            tic = time.perf_counter()
+            work(reps)
+            t.append(time.perf_counter() - tic)
+    finally:
+        gc.enable()
+    stats = timing_stats(t)
+    return {**stats, "p99_over_median": stats["p99_s"] / stats["median_s"], "products": reps,
+            "loadavg": list(os.getloadavg())}

@@ -23,7 +23,13 @@ Tracking with the "known" preview shows what the 2 s look-ahead buys.
 
 Grids (the thesis' E.1.1 and E.1.2): N in {20, 50, 100, 200} at Ts = 0.01 s and Ts in
 {0.05, 0.02, 0.01, 0.005} s at N = 50; graded grids that look 2 s ahead; legs as states
-instead of path constraints; the adaptive-weight modes on the double slalom (E.1.4).
+instead of path constraints; the adaptive-weight modes on the double slalom (E.1.4); the
+layout before 2026-12-13 (three tilt axes, acados' forward ERK sensitivities) and each change
+alone; the cost of the optional leg-speed constraints and of the full vestibular order.
+``machine_jitter_floor`` is the spread of a fixed 3 ms workload on the same pinned core: the
+p99/median that the machine alone produces. ``acados_breakdown`` splits the default's phases with acados' own timers: in the feedback
+phase the QP's partial condensing (``qp_xcond``) and the interior-point iterations
+(``qp_solver_call``); in the preparation phase the linearisation (``lin``).
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import machine, pin, timing_stats  # benchmarks/ is on sys.path (script dir, bench.run)
+from _common import jitter_floor, machine, pin, timing_stats  # benchmarks/ is on sys.path (script dir, bench.run)
 
 TARGETS = {"n50_ts001_total_p99_s": 0.005, "n50_ts001_feedback_p99_s": 0.002,
            "look_ahead_2s_total_p99_s": 0.010}
@@ -55,6 +61,20 @@ CONFIGS = {
     "graded_2s_N41": ("NMPCConfig(time_steps=(0.01,) * 10 + (0.02,) * 15 + (0.1,) * 16, "
                       f"integrator={_FINE})", "slalom"),
     "N50_Ts0.01_legs_as_states": ("NMPCConfig(legs='state')", "slalom"),
+    # before/after of the problem layout: the thesis' three tilt axes with acados' own ERK
+    # sensitivities (the default until 2026-12-13), and each of the two changes alone
+    "N50_Ts0.01_thesis_layout": ("NMPCConfig(tilt_axes='roll_pitch_yaw', "
+                                 "integrator=Integrator(sensitivities='forward'))", "slalom"),
+    "N50_Ts0.01_forward_sens": ("NMPCConfig(integrator=Integrator(sensitivities='forward'))",
+                                "slalom"),
+    "N50_Ts0.01_yaw_tilt": ("NMPCConfig(tilt_axes='roll_pitch_yaw')", "slalom"),
+    # what the optional parts of the QP cost
+    "N50_Ts0.01_no_leg_speed": ("NMPCConfig(constraints=Constraints(leg_velocity=False))",
+                                "slalom"),
+    "N50_Ts0.01_reduced_vestibular": ("NMPCConfig(vestibular_order='reduced')", "slalom"),
+    "graded_2s_N41_forward_sens": ("NMPCConfig(time_steps=(0.01,) * 10 + (0.02,) * 15 + "
+                                   "(0.1,) * 16, integrator=Integrator(max_step=0.025, "
+                                   "sensitivities='forward'))", "slalom"),
     **{f"slalom2x_{mode}": (f"NMPCConfig(adaptive=AdaptiveWeights(mode='{mode}'))", "slalom2x")
        for mode in ("constant", "measured", "predicted")},
 }
@@ -97,8 +117,8 @@ def _measure(name: str, quick: bool, paced: bool = False, prediction: str = "con
     """Child process: build the controller, run the closed loop, return timings and tracking."""
     from motioncue import scenarios, simulate
     from motioncue.reference import ReferenceConfig
-    from motioncue.cueing.nmpc import (AdaptiveWeights, Integrator, NMPCConfig,  # noqa: F401
-                                       NonlinearMPC, graded_steps, uniform_steps)
+    from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, Integrator,  # noqa: F401
+                                       NMPCConfig, NonlinearMPC, graded_steps, uniform_steps)
 
     expr, scen = CONFIGS[name]
     cfg = eval(expr)  # noqa: S307 - expressions of this file only
@@ -148,6 +168,47 @@ def _measure(name: str, quick: bool, paced: bool = False, prediction: str = "con
     }
 
 
+_STATS = ("time_tot", "time_lin", "time_qp", "time_qp_solver_call", "time_qp_xcond")
+
+
+def _breakdown(name: str) -> dict:
+    """Child process: where acados spends each phase (its own timers, medians over 4 s of the
+    slalom). Reading the timers costs Python time, so this run is not one of the timed ones."""
+    from motioncue import scenarios, simulate
+    from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, Integrator,  # noqa: F401
+                                       NMPCConfig, NonlinearMPC, graded_steps, uniform_steps)
+
+    mca = NonlinearMPC(eval(CONFIGS[name][0]))  # noqa: S307 - expressions of this file only
+    s, rec = mca.solver._solver, {"feedback": [], "preparation": []}
+    feedback, prepare = mca.solver.feedback, mca.solver.prepare
+
+    def read(phase):
+        rec[phase].append([float(np.ravel(s.get_stats(k))[0]) for k in _STATS])
+
+    def fb(x0):
+        out = feedback(x0)
+        read("feedback")
+        return out
+
+    def prep():
+        out = prepare()
+        read("preparation")
+        return out
+
+    mca.solver.feedback, mca.solver.prepare = fb, prep
+    gc.disable()
+    simulate(scenarios.get(CONFIGS[name][1]), mca, duration=4.0)
+    gc.enable()
+    out = {"config": name}
+    for phase, rows in rec.items():
+        med = np.median(np.asarray(rows[2:]), axis=0)
+        # the QP timers belong to phase 2, the linearisation to phase 1
+        keys = ("time_tot", "time_qp", "time_qp_solver_call", "time_qp_xcond") \
+            if phase == "feedback" else ("time_tot", "time_lin")
+        out[phase] = {f"{k[5:]}_median_s": float(v) for k, v in zip(_STATS, med) if k in keys}
+    return out
+
+
 def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "constant") -> dict:
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
                MOTIONCUE_BENCH_RT="1" if realtime else "0")
@@ -165,6 +226,8 @@ def run(out_path, quick: bool = False) -> dict:
     """Measure every configuration (a few with ``quick``); write and return the JSON dict."""
     timing = {name: _child(name, quick) for name in TIMING if not quick or name in QUICK}
     rt = _child("N50_Ts0.01", quick, realtime=True)
+    breakdown = [_child(name, quick, prediction="breakdown") for name in ("N50_Ts0.01",)]
+    floor = _child("jitter", quick, prediction="jitter")
     adaptive = {} if quick else {name: _child(name, quick) for name in ADAPTIVE}
     known = {} if quick else {name: _child(name, quick, prediction="known") for name in KNOWN}
     results = timing
@@ -195,6 +258,8 @@ def run(out_path, quick: bool = False) -> dict:
             "look_ahead_2s_total_p99": meets(best_ahead, "look_ahead_2s_total_p99_s", "total"),
         },
         "results": list(timing.values()) + [rt],
+        "acados_breakdown": breakdown,
+        "machine_jitter_floor": floor,
         "adaptive_weights_slalom2x": list(adaptive.values()),
         "known_preview": list(known.values()),
         "machine": machine(),
@@ -209,8 +274,14 @@ if __name__ == "__main__":
     if len(sys.argv) == 5 and sys.argv[1] == "--child":
         priority = pin()
         paced = priority.startswith("SCHED_FIFO")
-        print(json.dumps({**_measure(sys.argv[2], sys.argv[3] == "1", paced, sys.argv[4]),
-                          "priority": priority}))
+        if sys.argv[4] == "jitter":
+            print(json.dumps({**jitter_floor(0.003, 800 if sys.argv[3] == "1" else 3000),
+                              "priority": priority}))
+        elif sys.argv[4] == "breakdown":
+            print(json.dumps({**_breakdown(sys.argv[2]), "priority": priority}))
+        else:
+            print(json.dumps({**_measure(sys.argv[2], sys.argv[3] == "1", paced, sys.argv[4]),
+                              "priority": priority}))
     else:
         quick = "--quick" in sys.argv
         target = Path(__file__).resolve().parent / "results" / "nmpc.json"
