@@ -411,7 +411,12 @@ class CueingPipeline:
         if cmd is not None:
             leg_target = np.asarray(self.platform.leg_lengths(cmd.pose), dtype=float)
         legs, limited = self.limiter.apply(leg_target)
-        pose = self._forward_kinematics(legs)
+        if cmd is not None and not limited:
+            # the legs are IK(cmd.pose) untouched: forward kinematics would only give the pose
+            # back (to 1e-9) at about 0.2 ms a tick
+            pose = np.array(cmd.pose, dtype=float)
+        else:
+            pose = self._forward_kinematics(legs)
         if limited or cmd is None:
             if limited:
                 self.counters["limited"] += 1
