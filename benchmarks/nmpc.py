@@ -18,7 +18,9 @@ measured at SCHED_FIFO priority (what a real-time cueing loop uses; root only) a
 real time like the server's loop (after each sample the child sleeps until the next period,
 so the kernel's real-time throttling never stalls it); on this VM the idle time between
 samples makes every step slower (caches and clocks go cold), so that number is reported but
-not the headline.
+not the headline. ``default_paced_sleep`` and ``default_paced_spin`` pace the default at
+normal priority, waiting asleep or spinning (the server's ``wait`` option): the spinning loop
+runs at the speed of the back-to-back grid, the sleeping one does not.
 Tracking with the "known" preview shows what the 2 s look-ahead buys.
 
 Grids (the thesis' E.1.1 and E.1.2): N in {20, 50, 100, 200} at Ts = 0.01 s and Ts in
@@ -85,12 +87,14 @@ KNOWN = ("N50_Ts0.01", "graded_2s_N41", "N200_Ts0.01")
 
 
 class _Paced:
-    """Wraps an MCA: times its ``step`` and sleeps out the rest of the sample period."""
+    """Wraps an MCA: times its ``step`` and waits out the rest of the sample period, asleep
+    (``wait="sleep"``) or spinning (``"spin"``, as ``ServerConfig.wait``)."""
 
-    def __init__(self, mca):
+    def __init__(self, mca, wait: str = "sleep"):
         self.mca, self.name, self.dt, self.horizon = mca, mca.name, mca.dt, mca.horizon
         self.times = []
         self._next = None
+        self.wait = wait
 
     def reset(self, state):
         self.mca.reset(state)
@@ -102,10 +106,13 @@ class _Paced:
         toc = time.perf_counter()
         self.times.append(toc - tic)
         self._next = (tic if self._next is None else self._next) + self.dt
-        if self._next > toc:
-            time.sleep(self._next - toc)
-        else:
+        if self._next <= toc:
             self._next = toc
+        elif self.wait == "spin":
+            while time.perf_counter() < self._next:
+                pass
+        else:
+            time.sleep(self._next - toc)
         return cmd
 
     def diagnostics(self):
@@ -113,7 +120,7 @@ class _Paced:
 
 
 
-def _measure(name: str, quick: bool, paced: bool = False, prediction: str = "constant") -> dict:
+def _measure(name: str, quick: bool, paced: str = "", prediction: str = "constant") -> dict:
     """Child process: build the controller, run the closed loop, return timings and tracking."""
     from motioncue import scenarios, simulate
     from motioncue.reference import ReferenceConfig
@@ -131,7 +138,7 @@ def _measure(name: str, quick: bool, paced: bool = False, prediction: str = "con
     gc.collect()
     gc.disable()
     load0 = os.getloadavg()
-    loop = _Paced(mca) if paced else mca
+    loop = _Paced(mca, paced) if paced else mca
     try:
         res = simulate(sc, loop, duration=duration, reference=ReferenceConfig(prediction=prediction))
     finally:
@@ -209,9 +216,12 @@ def _breakdown(name: str) -> dict:
     return out
 
 
-def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "constant") -> dict:
+def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "constant",
+           pace: str = "") -> dict:
+    """``realtime``: SCHED_FIFO and paced asleep; ``pace``: paced (``"sleep"``/``"spin"``) at
+    normal priority."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
-               MOTIONCUE_BENCH_RT="1" if realtime else "0")
+               MOTIONCUE_BENCH_RT="1" if realtime else "0", MOTIONCUE_BENCH_PACE=pace)
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", name, "1" if quick else "0",
            prediction]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True)
@@ -226,6 +236,7 @@ def run(out_path, quick: bool = False) -> dict:
     """Measure every configuration (a few with ``quick``); write and return the JSON dict."""
     timing = {name: _child(name, quick) for name in TIMING if not quick or name in QUICK}
     rt = _child("N50_Ts0.01", quick, realtime=True)
+    paced = {w: _child("N50_Ts0.01", quick, pace=w) for w in ("sleep", "spin")}
     breakdown = [_child(name, quick, prediction="breakdown") for name in ("N50_Ts0.01",)]
     floor = _child("jitter", quick, prediction="jitter")
     adaptive = {} if quick else {name: _child(name, quick) for name in ADAPTIVE}
@@ -248,6 +259,9 @@ def run(out_path, quick: bool = False) -> dict:
         "default_realtime_paced": {k: rt.get(k) for k in
                                    ("feedback", "preparation", "total", "priority", "paced",
                                     "loadavg_before")},
+        **{f"default_paced_{w}": {k: r.get(k) for k in ("feedback", "preparation", "total",
+                                                        "priority", "paced", "loadavg_before")}
+           for w, r in paced.items()},
         "look_ahead_2s_best": None if best_ahead is None else
         {"config": best_ahead["config"], "total": best_ahead["total"],
          "feedback": best_ahead["feedback"]},
@@ -255,9 +269,13 @@ def run(out_path, quick: bool = False) -> dict:
             "n50_ts001_total_p99": meets(default, "n50_ts001_total_p99_s", "total"),
             "n50_ts001_feedback_p99": meets(default, "n50_ts001_feedback_p99_s", "feedback"),
             "n50_ts001_total_p99_realtime_paced": meets(rt, "n50_ts001_total_p99_s", "total"),
+            "n50_ts001_total_p99_paced_spin": meets(paced["spin"], "n50_ts001_total_p99_s",
+                                                    "total"),
+            "n50_ts001_feedback_p99_paced_spin": meets(paced["spin"], "n50_ts001_feedback_p99_s",
+                                                       "feedback"),
             "look_ahead_2s_total_p99": meets(best_ahead, "look_ahead_2s_total_p99_s", "total"),
         },
-        "results": list(timing.values()) + [rt],
+        "results": list(timing.values()) + [rt] + list(paced.values()),
         "acados_breakdown": breakdown,
         "machine_jitter_floor": floor,
         "adaptive_weights_slalom2x": list(adaptive.values()),
@@ -273,7 +291,8 @@ def run(out_path, quick: bool = False) -> dict:
 if __name__ == "__main__":
     if len(sys.argv) == 5 and sys.argv[1] == "--child":
         priority = pin()
-        paced = priority.startswith("SCHED_FIFO")
+        paced = os.environ.get("MOTIONCUE_BENCH_PACE") or (
+            "sleep" if priority.startswith("SCHED_FIFO") else "")
         if sys.argv[4] == "jitter":
             print(json.dumps({**jitter_floor(0.003, 800 if sys.argv[3] == "1" else 3000),
                               "priority": priority}))

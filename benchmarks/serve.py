@@ -32,11 +32,13 @@ import numpy as np
 
 #: (MCA, timing mode, MCA options); the NMPC's default horizon is 50 samples (0.5 s)
 #: priority None: normal scheduling; an int: SCHED_FIFO for the server's tick and receiver
-#: threads (``realtime_priority``; root only - refused otherwise, and the JSON says so)
-CASES = (("classical", "realtime", {}, None), ("classical", "lockstep", {}, None),
-         ("nmpc", "realtime", {}, None), ("nmpc", "lockstep", {}, None),
-         ("nmpc", "realtime", {"horizon": 20}, None),
-         ("classical", "realtime", {}, 50), ("nmpc", "realtime", {}, 50))
+#: threads (``realtime_priority``; root only - refused otherwise, and the JSON says so);
+#: wait: how the realtime tick thread waits for its slot (``ServerConfig.wait``)
+CASES = (("classical", "realtime", {}, None, "sleep"), ("classical", "lockstep", {}, None, "sleep"),
+         ("nmpc", "realtime", {}, None, "sleep"), ("nmpc", "lockstep", {}, None, "sleep"),
+         ("nmpc", "realtime", {"horizon": 20}, None, "sleep"),
+         ("classical", "realtime", {}, None, "spin"), ("nmpc", "realtime", {}, None, "spin"),
+         ("classical", "realtime", {}, 50, "sleep"), ("nmpc", "realtime", {}, 50, "sleep"))
 
 
 def _client_rate(mode: str) -> float:
@@ -55,7 +57,8 @@ def _stats(values) -> dict:
             "n": int(a.size)}
 
 
-def _one(mca_name: str, mode: str, options: dict, priority, scenario, n: int, start: int) -> dict:
+def _one(mca_name: str, mode: str, options: dict, priority, wait: str, scenario, n: int,
+         start: int) -> dict:
     from motioncue.platform import StewartPlatform
     from motioncue.server.config import ServerConfig
     from motioncue.server.loop import MotionServer
@@ -66,7 +69,7 @@ def _one(mca_name: str, mode: str, options: dict, priority, scenario, n: int, st
     port = free_udp_port()
     cfg = ServerConfig.from_dict({
         "mca": mca_name, "mode": mode, "mca_options": options, "realtime_priority": priority,
-        "input": {"port": 0}, "output": {"port": port},
+        "wait": wait, "input": {"port": 0}, "output": {"port": port},
         "control": {"enabled": False}, "status": {"http": False, "log_interval": 0.0, "window": 10 * n},
         "safety": {"min_ramp_time": 0.5, "ramp_velocity_fraction": 1.0, "ramp_acceleration_fraction": 1.0,
                    "watchdog_timeout": 0.5}})
@@ -117,7 +120,7 @@ def _one(mca_name: str, mode: str, options: dict, priority, scenario, n: int, st
         notes.append(f"{len(send) - len(first)} samples were superseded by a newer one before "
                      "a tick used them (realtime uses the newest sample)")
     return {
-        "mca": mca_name, "mode": mode, "mca_options": options, "scheduling": snap["scheduling"],
+        "mca": mca_name, "mode": mode, "mca_options": options, "scheduling": snap["scheduling"], "wait": wait,
         "client_rate_hz": _client_rate(mode),
         "samples_sent": len(send),
         "commands_for_samples": len(first),
@@ -143,7 +146,8 @@ def run(out_path, quick: bool = False) -> dict:
     import os
 
     load_before = os.getloadavg()
-    results = [_one(name, mode, options, prio, scenario, n, start) for name, mode, options, prio in CASES]
+    results = [_one(name, mode, options, prio, wait, scenario, n, start)
+               for name, mode, options, prio, wait in CASES]
     out = {
         "benchmark": "serve",
         "description": "arrival-to-command latency at 100 Hz over UDP on 127.0.0.1, native telemetry, "
@@ -170,5 +174,5 @@ if __name__ == "__main__":
             print(r["mca"], r["mca_options"], r["mode"], "skipped:", r["skipped"])
         else:
             s, e = r["server_latency_s"], r["end_to_end_s"]
-            print(f"{r['mca']:<10} {str(r['mca_options']):<16} {r['mode']:<9} {r['scheduling']:<14} server median/p99 {1e3 * s['median']:.2f}/{1e3 * s['p99']:.2f} ms, "
+            print(f"{r['mca']:<10} {str(r['mca_options']):<16} {r['mode']:<9} {r['wait']:<5} {r['scheduling']:<14} server median/p99 {1e3 * s['median']:.2f}/{1e3 * s['p99']:.2f} ms, "
                   f"end-to-end {1e3 * e['median']:.2f}/{1e3 * e['p99']:.2f} ms, overruns {r['overruns']}")

@@ -186,6 +186,24 @@ def test_stopping_the_sender_washes_out_within_the_configured_time(platform):
     assert np.max(np.abs(np.diff(legs, n=2, axis=0))) <= platform.limits.leg_acceleration_max * DT**2
 
 
+def test_spin_wait_still_receives_every_packet_and_restores_the_switch_interval(platform):
+    """wait = "spin": the tick thread never sleeps (and holds the GIL while it spins); the
+    receiver thread must still queue every datagram, and the interpreter setting comes back."""
+    import sys
+
+    before = sys.getswitchinterval()
+    n = 150
+    cue, snap = play("native", make_mca("classical", platform), platform, n, mode="realtime",
+                     wait="spin")
+    assert sys.getswitchinterval() == before
+    assert len(cue) >= n
+    # every datagram reached the pipeline (realtime mode cues the newest per tick, so not every
+    # sequence number appears as a command's input) and the cueing followed the stream to its end
+    assert snap["counters"]["packets"] == snap["counters"]["accepted"] == n
+    assert snap["counters"]["dropped_total"] == 0
+    assert max(p.input_seq for p in cue) == n - 1
+
+
 def last_running(pk):
     seqs = [p.seq for p in pk if p.status & Status.RUNNING]
     return max(seqs) if seqs else 10**9

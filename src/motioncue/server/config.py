@@ -55,6 +55,7 @@ MCA_NAMES = ("null", "direct", "classical", "optimal", "adaptive", "lmpc", "nmpc
 InputFormat = Literal["native", "outsim", "bng1"]
 Mode = Literal["realtime", "lockstep"]
 Feedback = Literal["emulator", "command"]
+Wait = Literal["sleep", "spin"]
 
 
 def _port(name: str, value: Any, source: str | None, allow_zero: bool = True) -> int:
@@ -365,6 +366,13 @@ class ServerConfig:
     realtime_priority : int or None
         Run the tick and receiver threads with ``SCHED_FIFO`` at this priority (1..99;
         Linux, needs the privilege); None: normal scheduling.
+    wait : {"sleep", "spin"}
+        How the realtime tick thread waits for its next slot: ``"sleep"`` (then spin the last
+        0.5 ms) frees the core; ``"spin"`` busy-waits so the core never idles between ticks.
+        An idle (virtual) CPU comes back slow: on the 2-core VM of ``motioncue bench nmpc``
+        the NMPC step takes 6.6 ms median after a sleep and 3.8 ms when spinning. ``"spin"``
+        takes a whole core (give it an isolated one) and lowers the interpreter's thread
+        switch interval to 0.1 ms so the receiver thread still gets to run.
     reference : ReferenceConfig
         Scaling and vestibular model of the online reference (prediction must be "constant").
     input, output, control, safety, limiter, status, recording
@@ -379,6 +387,7 @@ class ServerConfig:
     mca_options: dict = field(default_factory=dict)
     mca_scenario: str | None = None
     realtime_priority: int | None = None
+    wait: Wait = "sleep"
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     input: InputConfig = field(default_factory=InputConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
@@ -401,6 +410,7 @@ class ServerConfig:
         if not 1.0 <= rate <= 2000.0:
             raise ConfigError("rate_hz", self.rate_hz, "a rate between 1 and 2000 Hz", source)
         choice("feedback", self.feedback, ("emulator", "command"), source)
+        choice("wait", self.wait, ("sleep", "spin"), source)
         if not isinstance(self.mca_options, dict):
             raise ConfigError("mca_options", self.mca_options, "a table of keyword options", source)
         if self.mca_scenario is not None and not isinstance(self.mca_scenario, str):

@@ -15,7 +15,7 @@ Timing modes (``ServerConfig.mode``):
 
 ``realtime``
     ticks at ``t_0 + k / rate_hz`` on the monotonic clock (sleep, then a short spin for the
-    last 0.5 ms); each tick feeds every datagram that arrived since the previous one and the
+    last 0.5 ms; or spin all the way with ``wait = "spin"``); each tick feeds every datagram that arrived since the previous one and the
     MCA uses the newest valid sample (the previous one again if none arrived: sample and
     hold). Ticks that start late are caught up back to back, so the set-point sequence
     stays complete and ramps keep wall time; only after a stall of more than 10 periods are
@@ -87,7 +87,11 @@ def _set_realtime(priority: int | None) -> str:
     return f"SCHED_FIFO {priority}"
 
 
-def _sleep_until(deadline: float) -> None:
+def _sleep_until(deadline: float, spin: bool = False) -> None:
+    if spin:
+        while time.monotonic() < deadline:
+            pass
+        return
     while True:
         rem = deadline - time.monotonic()
         if rem <= 0.0:
@@ -263,8 +267,12 @@ class MotionServer:
         end = None if duration is None else time.monotonic() + duration
         self.status.scheduling = _set_realtime(self.config.realtime_priority)
         self._next_log = time.monotonic() + self.config.status.log_interval
+        switch = sys.getswitchinterval()
         try:
             if self.config.mode == "realtime":
+                if self.config.wait == "spin":
+                    # the spinning tick thread holds the GIL; hand it over every 0.1 ms
+                    sys.setswitchinterval(1e-4)
                 self._run_realtime(end)
             else:
                 self._run_lockstep(end)
@@ -275,6 +283,7 @@ class MotionServer:
                     self._tick(time.monotonic(), None)
                 self.pipeline.after_send()
         finally:
+            sys.setswitchinterval(switch)
             self._finish()
         return self.exit_code
 
@@ -282,8 +291,9 @@ class MotionServer:
         period = self.config.dt
         scheduled = time.monotonic()
         lock = self.status.lock
+        spin = self.config.wait == "spin"
         while not self._halt.is_set():
-            _sleep_until(scheduled)
+            _sleep_until(scheduled, spin)
             now = time.monotonic()
             with lock:
                 self._drain()
