@@ -125,7 +125,8 @@ def _measure(name: str, quick: bool, paced: str = "", prediction: str = "constan
     from motioncue import scenarios, simulate
     from motioncue.reference import ReferenceConfig
     from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, Integrator,  # noqa: F401
-                                       NMPCConfig, NonlinearMPC, graded_steps, uniform_steps)
+                                       NMPCConfig, NonlinearMPC, SolverOptions, graded_steps,
+                                       uniform_steps)
 
     expr, scen = CONFIGS[name]
     cfg = eval(expr)  # noqa: S307 - expressions of this file only
