@@ -239,6 +239,12 @@ class LTIModel:
     den: np.ndarray
     """Monic denominator coefficients, shape (n + 1,), highest power first."""
 
+    @classmethod
+    def from_tf(cls, num: Any, den: Any) -> "LTIModel":
+        """The observable canonical realisation of a proper transfer function ``num / den``
+        (coefficients highest power of ``s`` first)."""
+        return _observable_canonical(np.asarray(num, dtype=float), np.asarray(den, dtype=float))
+
     @property
     def n_states(self) -> int:
         """Number of states."""

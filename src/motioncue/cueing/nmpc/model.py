@@ -46,11 +46,11 @@ legs the previous plan predicts for that node (``"predicted"``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ... import frames, lti, vestibular
+from ... import frames, vestibular
 from ...errors import ConfigError
 from .config import NMPCConfig
 from .weights import WeightLaw, calibrate
@@ -113,34 +113,22 @@ def erk_step(f, x, u, p, h: float, order: int, steps: int):
     return x
 
 
-@dataclass(frozen=True)
-class _SISO:
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-
-    @property
-    def n_states(self) -> int:
-        return self.A.shape[0]
-
-
-def _reduced_canal(p) -> _SISO:
+def _reduced_canal(p) -> vestibular.LTIModel:
     """``T_L s / (T_L s + 1)``: eq. A.17 without the adaptation (``T_a`` -> inf) and ``T_S``.
 
     Within a horizon of seconds the 80 s adaptation pole does not move and the 0.1 s pole of
     Reid's set is above the band that matters; one state per axis instead of two or three.
     """
-    return _SISO(*lti.tf_to_ss([p.T_L, 0.0], [p.T_L, 1.0]))
+    return vestibular.LTIModel.from_tf([p.T_L, 0.0], [p.T_L, 1.0])
 
 
-def _reduced_otolith(p) -> _SISO:
+def _reduced_otolith(p) -> vestibular.LTIModel:
     """``k (tau_a s + 1) / (tau_L s + 1)``: eq. A.18 without the fast pole ``tau_S``.
 
     Telban's ``tau_S = 0.016 s`` is a 62.5 rad/s pole (10 Hz), above what a hexapod
     reproduces; dropping it removes a state per axis and the integrator's stiffest mode.
     """
-    return _SISO(*lti.tf_to_ss([p.k * p.tau_a, p.k], [p.tau_L, 1.0]))
+    return vestibular.otolith(replace(p, tau_S=0.0))
 
 
 class NMPCModel:
