@@ -250,3 +250,20 @@ def test_discrete_map_equals_the_erk_integrator_for_every_step_count(platform):
             ref = np.asarray(m.integrator(hv, steps=nv)(x, u, [1e-3, 2e-3])).ravel()
             got = np.asarray(phi(x, u, [1e-3, 2e-3], hv, nv)).ravel()
             np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-14)
+
+
+def test_reduced_vestibular_order_matches_telban_in_band():
+    """The "reduced" models against eq. A.17/A.18 (Telban): canal over 0.05-5 Hz, otolith
+    over 0.05-1 Hz (above that its dropped 10 Hz pole shows)."""
+    from motioncue import vestibular
+    from motioncue.cueing.nmpc.model import _reduced_canal, _reduced_otolith
+
+    p = vestibular.VestibularParams.preset("telban")
+    w5, w1 = 2 * np.pi * np.geomspace(0.05, 5.0, 60), 2 * np.pi * np.geomspace(0.05, 1.0, 60)
+    for c in p.canal:
+        ratio = _reduced_canal(c).frequency_response(w5) / vestibular.canal(c).frequency_response(w5)
+        np.testing.assert_allclose(ratio, 1.0, rtol=0, atol=0.045)
+    o = p.otolith[0]
+    ratio = _reduced_otolith(o).frequency_response(w1) / vestibular.otolith(o).frequency_response(w1)
+    np.testing.assert_allclose(ratio, 1.0, rtol=0, atol=0.11)
+    assert _reduced_canal(c).n_states == 1 and _reduced_otolith(o).n_states == 1

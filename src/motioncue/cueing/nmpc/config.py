@@ -361,8 +361,11 @@ class NMPCConfig:
     """Vestibular parameter set of the model (tables A.1/A.2)."""
     vestibular_order: Literal["full", "reduced"] = "full"
     """``"full"``: eq. A.17/A.18 as published (12 states with Telban's set); ``"reduced"``:
-    without the canal adaptation and the otolith's fast pole (6 states), a smaller QP that is
-    indistinguishable in the 0.05-5 Hz band."""
+    without the canal adaptation and the otolith's fast pole (6 states), a smaller QP. With
+    Telban's set the reduced canal is within 4% of the full one over 0.05-5 Hz and the
+    reduced otolith within 10% over 0.05-1 Hz (its dropped 10 Hz pole is 50% at 5 Hz); with
+    Reid's and Ormsby's sets the dropped poles lie in the band (errors above 100% at 1 Hz), so
+    use "full" with them."""
     tilt_axes: Literal["roll_pitch", "roll_pitch_yaw"] = "roll_pitch"
     """Axes with a tilt part (eq. 30-33): roll and pitch, the two that tilt coordination can
     use; ``"roll_pitch_yaw"`` adds the thesis' yaw tilt, which gravity does not see (A.4) and

@@ -116,8 +116,9 @@ def erk_step(f, x, u, p, h: float, order: int, steps: int):
 def _reduced_canal(p) -> vestibular.LTIModel:
     """``T_L s / (T_L s + 1)``: eq. A.17 without the adaptation (``T_a`` -> inf) and ``T_S``.
 
-    Within a horizon of seconds the 80 s adaptation pole does not move and the 0.1 s pole of
-    Reid's set is above the band that matters; one state per axis instead of two or three.
+    Within a horizon of seconds Telban's 80 s adaptation pole does not move: within 4% of the
+    full canal over 0.05-5 Hz, one state per axis instead of two. (Reid's 0.1 s ``T_S`` is
+    in the band: the reduced model is for Telban's set, see ``NMPCConfig.vestibular_order``.)
     """
     return vestibular.LTIModel.from_tf([p.T_L, 0.0], [p.T_L, 1.0])
 
@@ -126,7 +127,8 @@ def _reduced_otolith(p) -> vestibular.LTIModel:
     """``k (tau_a s + 1) / (tau_L s + 1)``: eq. A.18 without the fast pole ``tau_S``.
 
     Telban's ``tau_S = 0.016 s`` is a 62.5 rad/s pole (10 Hz), above what a hexapod
-    reproduces; dropping it removes a state per axis and the integrator's stiffest mode.
+    reproduces; dropping it removes a state per axis and the integrator's stiffest mode (within
+    10% of the full otolith over 0.05-1 Hz, 50% at 5 Hz).
     """
     return vestibular.otolith(replace(p, tau_S=0.0))
 
