@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, InputDataError
 
 
 def finite_float(field: str, value: Any, *, unit: str = "", source: str | None = None) -> float:
@@ -72,3 +72,14 @@ def finite_array(field: str, value: Any, shape: tuple[int | None, ...] | None = 
     if not np.all(np.isfinite(arr)):
         raise ConfigError(field, value, want, source)
     return arr
+
+
+def signal_pair(f: Any, omega: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``f`` and ``omega`` as float arrays of one shape ``(n, 3)`` (the batch input of the
+    filter MCAs' ``simulate``), else :class:`~motioncue.errors.InputDataError`."""
+    f = np.asarray(f, dtype=float)
+    omega = np.asarray(omega, dtype=float)
+    if f.ndim != 2 or f.shape[1] != 3 or omega.shape != f.shape:
+        raise InputDataError("f/omega", f"must both have shape (n, 3), got {f.shape}, "
+                             f"{omega.shape}")
+    return f, omega

@@ -37,7 +37,7 @@ from typing import Literal
 import numpy as np
 
 from .. import frames
-from .._validate import choice, positive_float
+from .._validate import choice, positive_float, signal_pair
 from ..errors import ConfigError, InputDataError
 from ..lti import DiscreteLTI, Method, tf_to_ss
 from ..protocol import CueingInput, PlatformCommand, PlatformState
@@ -423,11 +423,7 @@ class ClassicalWashout:
         The attitude does not depend on the translational channel, so the IF transformation
         of the whole input can be done after it.
         """
-        f = np.asarray(f, dtype=float)
-        omega = np.asarray(omega, dtype=float)
-        if f.ndim != 2 or f.shape[1] != 3 or omega.shape != f.shape:
-            raise InputDataError("f/omega", f"must both have shape (n, 3), got {f.shape}, "
-                                 f"{omega.shape}")
+        f, omega = signal_pair(f, omega)
         if not (np.all(np.isfinite(f)) and np.all(np.isfinite(omega))):
             raise InputDataError("f/omega", "is not finite")
         n = f.shape[0]

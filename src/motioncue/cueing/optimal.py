@@ -34,7 +34,7 @@ import numpy as np
 import scipy.linalg
 
 from .. import frames
-from .._validate import choice, positive_float
+from .._validate import choice, positive_float, signal_pair
 from ..errors import ConfigError, InputDataError
 from ..lti import DiscreteLTI, Method
 from ..protocol import CueingInput, PlatformCommand, PlatformState
@@ -433,11 +433,7 @@ class OptimalWashout:
         The same numbers as ``n`` calls of :meth:`step` (to rounding), from the current state,
         which is left where those calls would leave it.
         """
-        f = np.asarray(f, dtype=float)
-        omega = np.asarray(omega, dtype=float)
-        if f.ndim != 2 or f.shape[1] != 3 or omega.shape != f.shape:
-            raise InputDataError("f/omega", f"must both have shape (n, 3), got {f.shape}, "
-                                 f"{omega.shape}")
+        f, omega = signal_pair(f, omega)
         k = self.config.gain
         U = k * np.column_stack([f[:, 0], omega[:, 1], f[:, 1], omega[:, 0], f[:, 2] + _G,
                                  omega[:, 2]])
