@@ -282,9 +282,9 @@ class AcadosRTISolver:
         # interval length and step count of each node's discrete map
         self.np_model = model.np_
         self.discrete = cfg.integrator.sensitivities == "symbolic"
+        self._steps = [cfg.integrator.steps_for(h) for h in cfg.time_steps]
         if self.discrete:
-            h = np.asarray(cfg.time_steps, dtype=float)
-            n = np.array([cfg.integrator.steps_for(v) for v in h], dtype=float)
+            h, n = np.asarray(cfg.time_steps, dtype=float), np.asarray(self._steps, dtype=float)
             self._grid = np.column_stack([np.r_[h, h[-1]], np.r_[n, n[-1]]])
         else:
             self._grid = np.zeros((cfg.N + 1, 0))
@@ -340,13 +340,11 @@ class AcadosRTISolver:
         am = ac.AcadosModel()
         am.name = self.name
         am.x, am.u, am.p = m.x, m.u, m.p
-        integ = cfg.integrator
-        steps = [integ.steps_for(h) for h in cfg.time_steps]
-        if integ.sensitivities == "symbolic":
+        if self.discrete:
             # one discrete map for all intervals; its length and step count are parameters
             h, n = ca.SX.sym("h"), ca.SX.sym("n")
             am.p = ca.vertcat(m.p, h, n)
-            am.disc_dyn_expr = m.discrete_map(h, n, min(steps), max(steps))
+            am.disc_dyn_expr = m.discrete_map(h, n, min(self._steps), max(self._steps))
         else:
             am.xdot = ca.SX.sym("xdot", m.nx)
             am.f_expl_expr = m.xdot
@@ -358,7 +356,7 @@ class AcadosRTISolver:
             am.con_h_expr_e = m.h
         ocp.model = am
         ocp.dims.N = cfg.N
-        ocp.parameter_values = self._full_params(m.stage_weights()[None, :])[0]
+        ocp.parameter_values = np.r_[m.stage_weights(), self._grid[0]]
 
         ocp.cost.cost_type = "NONLINEAR_LS"
         ocp.cost.cost_type_e = "NONLINEAR_LS"
@@ -401,12 +399,12 @@ class AcadosRTISolver:
         s = cfg.solver
         so.nlp_solver_type = "SQP_RTI"
         so.hessian_approx = "GAUSS_NEWTON"
-        if integ.sensitivities == "symbolic":
+        if self.discrete:
             so.integrator_type = "DISCRETE"
         else:
             so.integrator_type = "ERK"
-            so.sim_method_num_stages = integ.order
-            so.sim_method_num_steps = np.array(steps, dtype=np.int64)
+            so.sim_method_num_stages = cfg.integrator.order
+            so.sim_method_num_steps = np.array(self._steps, dtype=np.int64)
         so.qp_solver = s.qp_solver
         so.hpipm_mode = s.hpipm_mode
         so.qp_solver_cond_N = s.qp_cond_n if s.qp_cond_n is not None else max(1, cfg.N // 5)
@@ -425,10 +423,6 @@ class AcadosRTISolver:
         so.custom_update_copy = False
         ocp.code_export_directory = str(self.directory)
         return ocp
-
-    def _full_params(self, params: np.ndarray) -> np.ndarray:
-        """Model parameters (M, np_model) of the first M nodes with the grid columns added."""
-        return np.hstack([params, self._grid[:params.shape[0]]])
 
     def _write_helper(self) -> None:
         subs = {"@NAME@": self.name, "@NX@": str(self.nx), "@NU@": str(self.nu),
