@@ -41,6 +41,9 @@ def add_serve_arguments(parser) -> None:
     parser.add_argument("--mca", default=None, help="override the configuration's MCA")
     parser.add_argument("--mode", choices=("realtime", "lockstep"), default=None,
                         help="override the timing mode")
+    parser.add_argument("--wait", choices=("sleep", "spin"), default=None,
+                        help="override how the realtime tick waits for its slot: sleep, or spin "
+                             "(busy-wait; takes a core, keeps it from idling)")
     parser.add_argument("--record", default=None, metavar="FILE.npz",
                         help="record telemetry and commands to this file (for motioncue replay)")
     parser.add_argument("--duration", type=float, default=None,
@@ -67,6 +70,8 @@ def run_serve(args) -> int:
         data["mca"] = args.mca
     if args.mode:
         data["mode"] = args.mode
+    if args.wait:
+        data["wait"] = args.wait
     if args.record:
         data["recording"] = {"path": args.record}
     config = ServerConfig.from_dict(data, source=f"{args.config} and the command line")

@@ -15,9 +15,9 @@ Timing modes (``ServerConfig.mode``):
 
 ``realtime``
     ticks at ``t_0 + k / rate_hz`` on the monotonic clock (sleep, then a short spin for the
-    last 0.5 ms; or spin all the way with ``wait = "spin"``); each tick feeds every datagram that arrived since the previous one and the
-    MCA uses the newest valid sample (the previous one again if none arrived: sample and
-    hold). Ticks that start late are caught up back to back, so the set-point sequence
+    last 0.5 ms; or spin all the way with ``wait = "spin"``); each tick feeds every datagram
+    that arrived since the previous one and the MCA uses the newest valid sample (the
+    previous one again if none arrived: sample and hold). Ticks that start late are caught up back to back, so the set-point sequence
     stays complete and ramps keep wall time; only after a stall of more than 10 periods are
     the missed slots skipped (counted as ``overruns``).
 ``lockstep``
