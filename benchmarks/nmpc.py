@@ -6,10 +6,13 @@ garbage collector off during the loop (as a real-time loop would run). The loop 
 ``motioncue.simulate`` on the slalom (emulator included); what is timed is the controller:
 
 * ``feedback``: the feedback phase of ``NonlinearMPC.step`` - state feedback, the newest
-  preview through the exact gradient correction, the prepared QP solved (acados
-  ``rti_phase = 2``), the command and its leg-range check: the latency after a measurement;
+  preview, the command and its leg-range check: the latency after a measurement. With the
+  default advanced step this is the QP's tangential predictor (one HPIPM back-solve) and the
+  check of the legs' margins; with ``feedback='qp'`` (the ``*_qp_feedback`` rows) the
+  preview enters through the exact gradient correction and the prepared QP is solved
+  (acados ``rti_phase = 2``);
 * ``preparation``: the preparation phase for the next sample - shift (D.7), adaptive weights,
-  linearisation, condensing (``rti_phase = 1``);
+  linearisation, condensing (``rti_phase = 1``) and, with the advanced step, the QP;
 * ``total``: the whole ``step`` call as the harness times it (both phases and glue).
 
 The machine is a shared 2-core VM: the load average is recorded next to every number. The
@@ -28,10 +31,11 @@ Grids (the thesis' E.1.1 and E.1.2): N in {20, 50, 100, 200} at Ts = 0.01 s and 
 instead of path constraints; the adaptive-weight modes on the double slalom (E.1.4); the
 layout before 2026-12-13 (three tilt axes, acados' forward ERK sensitivities) and each change
 alone; the cost of the optional leg-speed constraints and of the full vestibular order.
-``machine_jitter_floor`` is the spread of a fixed 3 ms workload on the same pinned core: the
-p99/median that the machine alone produces. ``acados_breakdown`` splits the default's phases with acados' own timers: in the feedback
-phase the QP's partial condensing (``qp_xcond``) and the interior-point iterations
-(``qp_solver_call``); in the preparation phase the linearisation (``lin``).
+``machine_jitter_floor`` is the spread of a fixed ~3 ms workload on the same pinned core: the
+p99/median that the machine alone produces. ``acados_breakdown`` splits the phases of the
+QP-feedback configuration with acados' own timers: in the feedback phase the QP's partial
+condensing (``qp_xcond``) and the interior-point iterations (``qp_solver_call``); in the
+preparation phase the linearisation (``lin``).
 """
 
 from __future__ import annotations
@@ -77,10 +81,16 @@ CONFIGS = {
     "graded_2s_N41_forward_sens": ("NMPCConfig(time_steps=(0.01,) * 10 + (0.02,) * 15 + "
                                    "(0.1,) * 16, integrator=Integrator(max_step=0.025, "
                                    "sensitivities='forward'))", "slalom"),
+    # the thesis' RTI feedback (the prepared QP solved in the feedback phase; the default
+    # until the advanced step, 2026-12-13)
+    "N50_Ts0.01_qp_feedback": ("NMPCConfig(solver=SolverOptions(feedback='qp'))", "slalom"),
+    "graded_2s_N41_qp_feedback": ("NMPCConfig(time_steps=(0.01,) * 10 + (0.02,) * 15 + "
+                                  "(0.1,) * 16, integrator=Integrator(max_step=0.025), "
+                                  "solver=SolverOptions(feedback='qp'))", "slalom"),
     **{f"slalom2x_{mode}": (f"NMPCConfig(adaptive=AdaptiveWeights(mode='{mode}'))", "slalom2x")
        for mode in ("constant", "measured", "predicted")},
 }
-QUICK = ("N20_Ts0.01", "N50_Ts0.01", "N50_Ts0.02", "graded_2s_N41")
+QUICK = ("N20_Ts0.01", "N50_Ts0.01", "N50_Ts0.01_qp_feedback", "N50_Ts0.02", "graded_2s_N41")
 TIMING = [n for n in CONFIGS if not n.startswith("slalom2x")]
 ADAPTIVE = [n for n in CONFIGS if n.startswith("slalom2x")]
 KNOWN = ("N50_Ts0.01", "graded_2s_N41", "N200_Ts0.01")
@@ -238,7 +248,8 @@ def run(out_path, quick: bool = False) -> dict:
     timing = {name: _child(name, quick) for name in TIMING if not quick or name in QUICK}
     rt = _child("N50_Ts0.01", quick, realtime=True)
     paced = {w: _child("N50_Ts0.01", quick, pace=w) for w in ("sleep", "spin")}
-    breakdown = [_child(name, quick, prediction="breakdown") for name in ("N50_Ts0.01",)]
+    breakdown = [_child(name, quick, prediction="breakdown")
+                 for name in ("N50_Ts0.01_qp_feedback",)]
     floor = _child("jitter", quick, prediction="jitter")
     adaptive = {} if quick else {name: _child(name, quick) for name in ADAPTIVE}
     known = {} if quick else {name: _child(name, quick, prediction="known") for name in KNOWN}

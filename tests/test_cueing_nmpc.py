@@ -132,6 +132,79 @@ def test_feedback_reference_correction_is_exact(default_mca):
         mca.reset(None)
 
 
+def test_advanced_step_feedback_is_the_qp_at_the_measured_state(default_mca):
+    """Advanced step: the QP solved at a predicted state and a guessed reference, moved
+    along HPIPM's tangential predictor, equals the QP solved at the measured state and the
+    new reference. Exact here: no inequality is active, so the QP solution is affine in
+    both (to the interior point's tolerance)."""
+    mca, s = default_mca, default_mca.solver
+    N, m = mca.config.N, mca.model
+    tight = dict(qp_tol_stat=1e-12, qp_tol_eq=1e-12, qp_tol_ineq=1e-12, qp_tol_comp=1e-12,
+                 qp_warm_start=0)
+    for k, v in tight.items():
+        s._solver.options_set(k, v)
+    try:
+        t = np.linspace(0.0, 0.5, N + 1)
+        guess = np.column_stack([0.1 + 0 * t, 0.05 * t, 0 * t, 0 * t, 0.01 + 0 * t, 0 * t])
+        new = guess + np.column_stack([0.05 * np.sin(4 * t), 0.08 + 0 * t, 0 * t, 0.005 * t,
+                                       0 * t, 0.01 + 0 * t])
+        x_pred = m.state_from_pose([0.01, -0.005, 0.0, 0.005, 0.01, 0.0], np.zeros(6))
+        x_meas = m.state_from_pose([0.012, -0.004, 0.001, 0.005, 0.011, -0.002],
+                                   [0.01, -0.02, 0.0, 0.0, 0.01, 0.0])
+        X, U = np.tile(x_pred, (N + 1, 1)), np.zeros((N, m.nu))
+        params = np.tile(m.stage_weights(), (N + 1, 1))
+
+        def qp(ref, x0, advanced):
+            s.reset()
+            s.set_iterate(X, U)
+            s.set_reference(ref, params)
+            if advanced:
+                st, _ = s.prepare_advanced(x_pred)
+                u = s.feedback_sensitivity(x_meas - x_pred, new)
+            else:
+                s.prepare()
+                st, u = s.feedback(x0)
+            Xs, Us = s.get_iterate()
+            return st, u.copy(), Xs.copy(), Us.copy()
+
+        st0, u_pred, _, _ = qp(guess, x_pred, False)
+        st1, u1, X1, U1 = qp(guess, None, True)
+        st2, u2, X2, U2 = qp(new, x_meas, False)
+        assert st0 == st1 == st2 == 0
+        assert np.abs(u2 - u_pred).max() > 0.05      # the new data really moves the plan
+        np.testing.assert_allclose(u1, u2, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(U1, U2, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(X1, X2, rtol=0, atol=1e-6)
+    finally:
+        for k in ("qp_tol_stat", "qp_tol_eq", "qp_tol_ineq", "qp_tol_comp"):
+            s._solver.options_set(k, mca.config.solver.qp_tol)
+        s._solver.options_set("qp_warm_start", mca.config.solver.qp_warm_start)
+        mca.reset(None)
+
+
+def test_advanced_step_solves_the_qp_where_a_leg_would_pass_its_margin(coarse_mca, platform):
+    """With a leg-speed cap of zero every predicted input is refused, so every sample solves
+    its QP at the measured state: the closed loop is the QP-feedback loop."""
+    from motioncue.cueing.nmpc import SolverOptions
+
+    assert coarse_mca.config.solver.feedback == "advanced_step"
+    strict = NonlinearMPC(COARSE, platform)
+    lo, hi, _ = strict._predictor_caps
+    strict._predictor_caps = (lo, hi, 0.0)
+    qp = NonlinearMPC(COARSE.replace(solver=SolverOptions(feedback="qp")), platform)
+    sc = scenarios.get("slalom")
+    a, b = simulate(sc, strict, duration=2.0), simulate(sc, qp, duration=2.0)
+    steps = a.t.size
+    assert a.diagnostics["feedback_resolved"][-1] == steps - 1   # all but the first step
+    assert b.diagnostics["feedback_resolved"][-1] == 0
+    np.testing.assert_allclose(a.legs, b.legs, rtol=0, atol=1e-6)
+    # with the real caps the predictor is used, and on this stretch (no change of the active
+    # set) it is the QP's solution to round-off
+    c = simulate(sc, coarse_mca, duration=2.0)
+    assert c.diagnostics["feedback_resolved"][-1] == 0
+    np.testing.assert_allclose(c.legs, b.legs, rtol=0, atol=1e-7)
+
+
 def test_shift_is_exact_for_a_trajectory_linear_in_time(platform):
     from motioncue.cueing.nmpc import graded_steps
 
@@ -149,14 +222,28 @@ def test_shift_is_exact_for_a_trajectory_linear_in_time(platform):
 
 
 # ------------------------------------------------------------------------- RTI vs IPOPT
-def test_rti_closed_loop_tracks_like_the_converged_ipopt_loop(coarse_mca, platform):
-    # 3 s cut from the middle of the slalom keeps the IPOPT loop (~0.1 s per step) short
+@pytest.fixture(scope="module")
+def slalom_cut_ipopt(platform):
+    """3 s cut from the middle of the slalom (keeps the IPOPT loop, ~0.1 s per step, short)
+    and the converged IPOPT closed loop on it."""
     full = scenarios.get("slalom")
     cut = (full.t >= 3.0) & (full.t <= 6.0)
     sc = Scenario("slalom_cut", full.t[cut] - 3.0, full.f[cut], full.omega[cut])
     ref = ReferenceConfig(prediction="known")
-    rti = simulate(sc, coarse_mca, reference=ref)
-    ipopt = simulate(sc, NonlinearMPC(COARSE.replace(backend="ipopt"), platform), reference=ref)
+    return sc, ref, simulate(sc, NonlinearMPC(COARSE.replace(backend="ipopt"), platform),
+                             reference=ref)
+
+
+@pytest.mark.parametrize("feedback", ["qp", "advanced_step"])
+def test_rti_closed_loop_tracks_like_the_converged_ipopt_loop(coarse_mca, platform,
+                                                             slalom_cut_ipopt, feedback):
+    from motioncue.cueing.nmpc import SolverOptions
+
+    sc, ref, ipopt = slalom_cut_ipopt
+    mca = coarse_mca if feedback == coarse_mca.config.solver.feedback else NonlinearMPC(
+        COARSE.replace(solver=SolverOptions(feedback=feedback)), platform)
+    assert mca.solver.key == coarse_mca.solver.key      # one library serves both modes
+    rti = simulate(sc, mca, reference=ref)
     err = lambda r: np.sqrt(np.mean((r.perceived - r.ref_perceived_scaled) ** 2, axis=0))
     e_rti, e_ipopt = err(rti), err(ipopt)
     assert np.all(e_ipopt[:2] > 0.03)  # a real tracking problem, not a trivial one

@@ -47,7 +47,7 @@ __all__ = ["AcadosRTISolver", "solver_directory", "STATUS"]
 STATUS = {0: "success", 1: "nan_detected", 2: "maxiter", 3: "minstep", 4: "qp_failure",
           5: "ready"}
 
-_HELPER_VERSION = 4
+_HELPER_VERSION = 5
 
 _HELPER_H = """\
 #ifndef MC_CUSTOM_H_
@@ -69,6 +69,7 @@ _HELPER_C = """\
 #include "acados/ocp_nlp/ocp_nlp_cost_nls.h"
 #include "acados/ocp_nlp/ocp_nlp_sqp_rti.h"
 #include "blasfeo/include/blasfeo_d_aux.h"
+#include "hpipm/include/hpipm_d_ocp_qp.h"
 #if MC_DISCRETE
 #include "@NAME@_model/@NAME@_model.h"
 #endif
@@ -183,6 +184,51 @@ int @NAME@_mc_feedback(@NAME@_solver_capsule* c, double *x0, double *u0)
     int status = @NAME@_acados_solve(c);
     ocp_nlp_out_get(c->nlp_config, c->nlp_dims, c->nlp_out, 0, "u", u0);
     return status;
+}
+
+/* Advanced-step feedback. The QP of this sample was solved in the preparation phase at the
+ * predicted x0 and the guessed references (mc_prepare then mc_feedback). Its solution moves
+ * along the tangential predictor for the measured-minus-predicted state dx0 and the
+ * reference change dw (as in mc_correct_reference): the QP's right-hand side is replaced by
+ * that perturbation - the initial-state bounds move by dx0, the gradient by
+ * -scaling_k J_k[:, :NREF] dw_k, everything else is zero - and HPIPM back-solves it through
+ * the factorization of its last interior-point iteration (eval_sens). The step is added to
+ * the iterate; the QP data is rebuilt by the next preparation. */
+int @NAME@_mc_feedback_sens(@NAME@_solver_capsule* c, double *dx0, double *dw, double *yref,
+                            double *yref_e, double *u0)
+{
+    ocp_nlp_solver *s = c->nlp_solver;
+    ocp_nlp_config *config = s->config;
+    ocp_nlp_dims *dims = (ocp_nlp_dims *) s->dims;
+    ocp_nlp_sqp_rti_opts *opts = (ocp_nlp_sqp_rti_opts *) s->opts;
+    ocp_nlp_sqp_rti_memory *rti = (ocp_nlp_sqp_rti_memory *) s->mem;
+    ocp_nlp_sqp_rti_workspace *work = (ocp_nlp_sqp_rti_workspace *) s->work;
+    ocp_nlp_memory *nlp_mem = rti->nlp_mem;
+    mc_memory *m = (mc_memory *) c->custom_update_memory;
+    ocp_qp_in *qp = nlp_mem->qp_in;
+    ocp_qp_out *dz = work->tmp_qp_out;
+    int N = dims->N;
+    d_ocp_qp_set_rhs_zero(qp);
+    d_ocp_qp_set_lbx(0, dx0, qp);
+    d_ocp_qp_set_ubx(0, dx0, qp);
+    for (int i = 0; i <= N; i++)
+    {
+        ocp_nlp_cost_nls_memory *cm = (ocp_nlp_cost_nls_memory *) nlp_mem->cost[i];
+        ocp_nlp_cost_nls_model *cmod = (ocp_nlp_cost_nls_model *) c->nlp_in->cost[i];
+        int nv = dims->nu[i] + dims->nx[i];
+        blasfeo_pack_dvec(MC_NREF, dw + i * MC_NREF, 1, &m->dw, 0);
+        blasfeo_dgemv_n(nv, MC_NREF, -cmod->scaling, &cm->Jt, 0, 0, &m->dw, 0, 0.0,
+                        qp->rqz + i, 0, qp->rqz + i, 0);
+    }
+    config->qp_solver->eval_sens(config->qp_solver, dims->qp_solver, qp, dz,
+                                 opts->nlp_opts->qp_solver_opts, nlp_mem->qp_solver_mem,
+                                 work->nlp_work->qp_work);
+    for (int i = 0; i <= N; i++)
+        blasfeo_daxpy(dims->nu[i] + dims->nx[i], 1.0, dz->ux + i, 0, c->nlp_out->ux + i, 0,
+                      c->nlp_out->ux + i, 0);
+    @NAME@_mc_set_reference(c, yref, yref_e, NULL);
+    ocp_nlp_out_get(c->nlp_config, c->nlp_dims, c->nlp_out, 0, "u", u0);
+    return 0;
 }
 
 /* Preparation phase: linearise at the current iterate and condense. */
@@ -449,6 +495,7 @@ class AcadosRTISolver:
         self._c_get_iterate = fn("mc_get_iterate", dp, dp)
         self._c_correct = fn("mc_correct_reference", dp, dp, dp)
         self._c_feedback = fn("mc_feedback", dp, dp)
+        self._c_feedback_sens = fn("mc_feedback_sens", dp, dp, dp, dp, dp)
         self._c_prepare = fn("mc_prepare")
         self._c_solve_full = fn("mc_solve_full", dp, dp)
         self._c_qp_stats = fn("mc_qp_stats", dp)
@@ -467,12 +514,13 @@ class AcadosRTISolver:
         self.params[:, self.np_model:] = self._grid
         self.dw = np.zeros((N + 1, self.n_ref))
         self.x0 = np.zeros(self.nx)
+        self.dx0 = np.zeros(self.nx)
         self.u0 = np.zeros(self.nu)
         self._qp = np.zeros(2)
         self._px, self._pu = np.zeros(self.nx), np.zeros(self.nu)
         self._pp, self._pout = np.zeros(self.np_), np.zeros(self.nx)
         self._p = {k: _ptr(getattr(self, k)) for k in
-                   ("X", "U", "yref", "yref_e", "params", "dw", "x0", "u0", "_qp",
+                   ("X", "U", "yref", "yref_e", "params", "dw", "x0", "dx0", "u0", "_qp",
                     "_px", "_pu", "_pp", "_pout")}
         self._W_ref = self.model.W[:self.n_ref] / self.model.config.dt
         self._W_ref_e = self.model.W_e[:self.n_ref].copy()
@@ -487,12 +535,16 @@ class AcadosRTISolver:
         self._c_set_reference(self._capsule, self._p["yref"], self._p["yref_e"],
                               self._p["params"] if params is not None else None)
 
-    def correct_reference(self, perceived: np.ndarray) -> None:
-        """Replace the reference after preparation by an exact gradient correction."""
+    def _reference_change(self, perceived: np.ndarray) -> None:
+        """``dw = W (y_ref_new - y_ref_old)`` of every node; the buffers take the new ones."""
         self.dw[:self.N] = (perceived[:self.N] - self.yref[:, :self.n_ref]) * self._W_ref
         self.dw[self.N] = (perceived[self.N] - self.yref_e[:self.n_ref]) * self._W_ref_e
         self.yref[:, :self.n_ref] = perceived[:self.N]
         self.yref_e[:self.n_ref] = perceived[self.N]
+
+    def correct_reference(self, perceived: np.ndarray) -> None:
+        """Replace the reference after preparation by an exact gradient correction."""
+        self._reference_change(perceived)
         self._c_correct(self._capsule, self._p["dw"], self._p["yref"], self._p["yref_e"])
 
     def set_iterate(self, X: np.ndarray, U: np.ndarray) -> None:
@@ -520,6 +572,25 @@ class AcadosRTISolver:
     def prepare(self) -> int:
         """Preparation phase at the current iterate and references."""
         return int(self._c_prepare(self._capsule))
+
+    def prepare_advanced(self, x0_predicted: np.ndarray) -> tuple[int, np.ndarray]:
+        """Advanced-step preparation: linearise, then solve the QP at the predicted state;
+        returns the QP's ``(status, u0)``."""
+        self._c_prepare(self._capsule)
+        return self.feedback(x0_predicted)
+
+    def feedback_sensitivity(self, dx0: np.ndarray, perceived: np.ndarray | None) -> np.ndarray:
+        """Advanced-step feedback after :meth:`prepare_advanced`: the solution moved along
+        the QP's tangential predictor for the state change ``dx0`` and the new reference
+        ``perceived`` (None: unchanged); returns ``u0``."""
+        self.dx0[:] = dx0
+        if perceived is None:
+            self.dw[:] = 0.0
+        else:
+            self._reference_change(perceived)
+        p = self._p
+        self._c_feedback_sens(self._capsule, p["dx0"], p["dw"], p["yref"], p["yref_e"], p["u0"])
+        return self.u0
 
     def solve_full(self, x0: np.ndarray) -> tuple[int, np.ndarray]:
         """One complete RTI step (both phases) for ``x0``."""

@@ -37,6 +37,7 @@ WeightMode = Literal["constant", "measured", "predicted"]
 QPSolver = Literal["PARTIAL_CONDENSING_HPIPM", "FULL_CONDENSING_HPIPM", "FULL_CONDENSING_QPOASES"]
 HpipmMode = Literal["SPEED_ABS", "SPEED", "BALANCE", "ROBUST"]
 WarmStart = Literal["shift", "keep"]
+FeedbackMode = Literal["qp", "advanced_step"]
 
 _BACKENDS = ("acados", "ipopt")
 _LEG_MODELS = ("constraint", "state")
@@ -267,6 +268,16 @@ class SolverOptions:
     """Apply the newest preview in the feedback phase through an exact gradient correction
     (Gauss-Newton: the Hessian does not depend on the reference); False: the preparation
     phase uses the previous preview shifted by one sample."""
+    feedback: FeedbackMode = "advanced_step"
+    """``"qp"``: the feedback phase solves the prepared QP at the measured state (RTI,
+    appendix D.4). ``"advanced_step"``: the preparation phase also solves that QP, at the
+    predicted state (plus the last measured-minus-predicted state) and the shifted preview;
+    the feedback phase adds the QP's tangential predictor for the rest of the state's and the
+    preview's change, one back-solve through HPIPM's last factorization (advanced-step
+    NMPC: Zavala & Biegler, Automatica 45, 2009; advanced-step RTI: Nurkanovic et al., IEEE
+    CDC 2019). Exact while the active set stays; where the predicted input would take a leg
+    past half of its planned margin the QP is solved at the measured state instead
+    (``feedback_resolved`` in the diagnostics). acados only."""
     ipopt_tol: float = 1e-8
     """IPOPT convergence tolerance."""
     ipopt_max_iter: int = 500
@@ -290,6 +301,7 @@ class SolverOptions:
         choice("solver.warm_start", self.warm_start, ("shift", "keep"))
         if not isinstance(self.correct_reference, bool):
             raise ConfigError("solver.correct_reference", self.correct_reference, "True or False")
+        choice("solver.feedback", self.feedback, ("qp", "advanced_step"))
         positive_float("solver.ipopt_tol", self.ipopt_tol)
         positive_int("solver.ipopt_max_iter", self.ipopt_max_iter)
         if not isinstance(self.compile_flags, str):
@@ -428,10 +440,12 @@ class NMPCConfig:
     def solver_key(self) -> dict:
         """Everything that changes the generated solver code.
 
-        The adaptive weights reach the solver as run-time parameters and the fallback options
-        live in Python, so neither is part of the key: changing them reuses a built solver.
+        The adaptive weights reach the solver as run-time parameters, and the fallback
+        options and the feedback mode live in Python (the library has both feedback
+        functions), so none is part of the key: changing them reuses a built solver.
         """
         data = asdict(self)
         for name in ("fallback", "backend", "adaptive"):
             data.pop(name)
+        data["solver"].pop("feedback")
         return data

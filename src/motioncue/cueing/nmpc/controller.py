@@ -10,13 +10,22 @@
    not rate limited, so the hard tilt-rate bounds stay feasible at ``x0``;
 2. **feedback phase** - the newest preview (``inp.preview.perceived`` on :attr:`horizon`)
    enters through an exact gradient correction, ``x0`` is embedded and the prepared QP is
-   solved (acados ``rti_phase = 2``); its wall time is ``feedback_time``;
+   solved (acados ``rti_phase = 2``); its wall time is ``feedback_time``. With
+   ``SolverOptions(feedback="advanced_step")`` (the default) that QP was already solved in
+   the preparation phase, at the predicted state plus this sample's measured-minus-predicted
+   state (the servo's lag or lead repeats from one sample to the next) and the shifted
+   preview; the feedback phase moves its solution along the QP's tangential predictor for
+   the remaining state difference and the preview's change (one HPIPM back-solve), clips the
+   input to its bounds and the one-interval tilt-rate bound, and solves the QP at the
+   measured state after all if the input would take a leg past half of the planned margin
+   of its stroke or speed at the next sample (``feedback_resolved``);
 3. **command** - the planned current pose and rate with the first input as acceleration
    (protocol: an acceleration-level MCA), checked against the leg range by inverse
    kinematics at the end of the interval;
 4. **preparation phase** for the next sample - the solution is shifted by one sample (D.7),
    the adaptive weights are updated, the problem is linearised and condensed (acados
-   ``rti_phase = 1``); its wall time is ``preparation_time``. With
+   ``rti_phase = 1``) and, with the advanced step, the QP solved; its wall time is
+   ``preparation_time``. With
    ``defer_preparation=True`` this runs at the start of the next ``step`` (or when
    :meth:`NonlinearMPC.prepare` is called, e.g. by a server right after sending the command).
 
@@ -41,7 +50,8 @@ from .model import NMPCModel
 __all__ = ["NonlinearMPC"]
 
 _COUNTERS = ("solver_failures", "invalid_reference", "invalid_measurement", "fallback_plan",
-             "fallback_neutral", "command_clamped", "qp_maxiter")
+             "fallback_neutral", "command_clamped", "qp_maxiter", "feedback_projected",
+             "feedback_resolved")
 
 
 class NonlinearMPC:
@@ -107,6 +117,12 @@ class NonlinearMPC:
         predictor = getattr(self.solver, "predictor", None)
         self._predict = (predictor(self.dt) if predictor is not None else None) \
             or self.model.integrator(self.dt)
+        self._advanced_step = (config.solver.feedback == "advanced_step"
+                               and hasattr(self.solver, "prepare_advanced"))
+        c, g = config.constraints, platform.geometry
+        self._predictor_caps = (
+            g.leg_min + 0.5 * c.leg_margin, g.leg_max - 0.5 * c.leg_margin,
+            g.leg_velocity_max - 0.5 * c.leg_velocity_margin if c.leg_velocity else None)
         self._shift_tables()
         self._leg_min, self._leg_max = self.model.leg_min, self.model.leg_max
         self.reset(None)
@@ -132,6 +148,7 @@ class NonlinearMPC:
             pose, rate = np.zeros(6), np.zeros(6)
         x0 = m.state_from_pose(pose, rate)
         self._x_pred = x0.copy()
+        self._x_pred_used, self._x_adv = x0.copy(), x0.copy()
         self._u_last = np.zeros(m.nu)
         self._X = np.tile(x0, (self.config.N + 1, 1))
         self._U = np.zeros((self.config.N, m.nu))
@@ -140,6 +157,7 @@ class NonlinearMPC:
         self._consecutive = 0
         self._prepared = False
         self._pending = False
+        self._advanced = None        # (status, qp stats) of a QP solved in the preparation
         self._perceived = np.zeros((self.config.N + 1, 6))
         self._params = np.tile(m.stage_weights(), (self.config.N + 1, 1))
         self._legs_meas = m.neutral_legs.copy()
@@ -159,19 +177,13 @@ class NonlinearMPC:
         tic = time.perf_counter()
         m, cfg = self.model, self.config
         x0, measured_ok = self._initial_state(state)
+        self._x_pred_used = self._x_pred
         perceived, ref_ok = self._reference(inp)
         status, qp_status, qp_iter = -1, -1, 0
         u0 = None
         if measured_ok and ref_ok:
-            if not self._prepared:
-                self.solver.set_reference(perceived, self._params)
-                self.solver.prepare()
-                self._prepared = True
-            elif cfg.solver.correct_reference:
-                self.solver.correct_reference(perceived)
-            status, u = self.solver.feedback(x0)
-            qp_status, qp_iter = self.solver.qp_stats()
-            if status == 0 and np.all(np.isfinite(u)):
+            status, u, (qp_status, qp_iter) = self._solve(x0, perceived)
+            if status == 0 and u is not None and np.all(np.isfinite(u)):
                 u0 = u.copy()
             if qp_status == 2:
                 self.counters["qp_maxiter"] += 1
@@ -240,6 +252,7 @@ class NonlinearMPC:
                 X, U = Xs.copy(), Us.copy()
             X[0] = x_next
         self.solver.set_iterate(X, U)
+        self._prepared_iterate = (X, U)
         mode = cfg.adaptive.mode
         if mode == "measured":
             self._params[:] = m.stage_weights(self._legs_meas)
@@ -250,12 +263,52 @@ class NonlinearMPC:
         w = self._params[0]
         guess = self._shifted_reference(self._perceived)
         self.solver.set_reference(guess, self._params)
-        self.solver.prepare()
+        if self._advanced_step:
+            # the measured-minus-predicted state of this sample is expected again in the next
+            # (the servo's lag or lead); the QP is solved there and the predictor covers the rest
+            x_adv = x_next + (self._x0 - self._x_pred_used) if not self._failed else x_next
+            if not np.all(np.isfinite(x_adv)):
+                x_adv = x_next
+            status, _ = self.solver.prepare_advanced(x_adv)
+            self._advanced = (status, self.solver.qp_stats())
+            self._x_adv = x_adv
+        else:
+            self.solver.prepare()
         self._prepared = True
         self._diag.update(preparation_time=time.perf_counter() - tic,
                           w_rp=float(w[0]), w_vp=float(w[1]))
 
     # ------------------------------------------------------------------ pieces
+    def _solve(self, x0: np.ndarray, perceived: np.ndarray):
+        """The feedback phase proper: ``(status, u0, (qp_status, qp_iter))``."""
+        s, cfg = self.solver, self.config
+        if self._advanced is not None:
+            # advanced step: the QP was solved at the prediction; move along its tangent
+            status, qp = self._advanced
+            self._advanced = None
+            if status != 0:
+                return status, None, qp
+            ref = perceived if cfg.solver.correct_reference else None
+            u = self._project(x0, s.feedback_sensitivity(x0 - self._x_adv, ref))
+            if not self._predictor_leaves_limits(x0, u):
+                return status, u, qp
+            # the predictor does not see a leg constraint that the prediction left inactive:
+            # solve this sample's QP at the measured state after all
+            self.counters["feedback_resolved"] += 1
+            s.set_iterate(*self._prepared_iterate)
+            s.set_reference(perceived, self._params)
+            s.prepare()
+            status, u = s.feedback(x0)
+            return status, u, s.qp_stats()
+        if not self._prepared:
+            s.set_reference(perceived, self._params)
+            s.prepare()
+            self._prepared = True
+        elif cfg.solver.correct_reference:
+            s.correct_reference(perceived)
+        status, u = s.feedback(x0)
+        return status, u, s.qp_stats()
+
     def _initial_state(self, state: PlatformState) -> tuple[np.ndarray, bool]:
         pose = np.asarray(state.pose, dtype=float)
         rate = np.asarray(state.pose_rate, dtype=float)
@@ -290,6 +343,40 @@ class NonlinearMPC:
         # grid up to the last node); corrected in the feedback phase if configured
         w = self._sx_w
         return (1.0 - w) * ref[self._sx_lo] + w * ref[self._sx_hi]
+
+    def _project(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The tangential predictor can leave the QP's feasible set where the active set
+        changes: clip the input to its bounds and the tilt acceleration so that the tilt rate
+        at the end of the first interval stays within Table 1 (eq. 40 holds whatever the
+        predictor says)."""
+        m = self.model
+        v = np.clip(u, m.lbu, m.ubu)
+        rate, lim, h = x0[m.idx.beta_tilt_dot], m.tilt_rate_limits, self.config.time_steps[0]
+        it = m.iu.tilt
+        v[it] = np.clip(v[it], (-lim - rate) / h, (lim - rate) / h)
+        if np.any(np.abs(v - u) > 1e-9):
+            self.counters["feedback_projected"] += 1
+        return v
+
+    def _predictor_leaves_limits(self, x0: np.ndarray, u: np.ndarray) -> bool:
+        """Whether ``u`` takes a leg past half of the planned margin of its stroke or speed
+        at the next measurement: the end of the first interval, with this sample's
+        measured-minus-predicted pose rate carried over."""
+        m, h = self.model, self.config.time_steps[0]
+        pose, rate = m.pose_of(x0)
+        accel = m.pose_accel_of(u)
+        end = pose + rate * h + 0.5 * accel * h * h
+        if not np.all(np.isfinite(end)):
+            return True
+        legs = self.platform.leg_lengths(end)
+        lo, hi, v_cap = self._predictor_caps
+        if np.any(legs < lo) or np.any(legs > hi):
+            return True
+        if v_cap is None:
+            return False
+        _, miss = m.pose_of(x0 - self._x_pred_used)
+        speed = self.platform.jacobian(end, wrt="pose") @ (rate + miss + accel * h)
+        return bool(np.max(np.abs(speed)) > v_cap)
 
     def _fallback_input(self, x0: np.ndarray) -> np.ndarray:
         """Shifted previous plan, or a critically damped return to neutral."""
