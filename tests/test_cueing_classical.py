@@ -297,6 +297,10 @@ def test_non_finite_input_is_refused():
     mca = ClassicalWashout()
     with pytest.raises(InputDataError):
         mca.step(CueingInput(0.0, np.array([np.nan, 0, -9.81]), np.zeros(3), np.zeros(6)), STATE)
+    f = np.tile([0.0, 0.0, -GRAVITY], (6, 1))
+    f[2, 0] = np.inf
+    with pytest.raises(InputDataError, match=r"'f'.*row 2.*not finite.*column 0.*inf"):
+        mca.simulate(f, np.zeros((6, 3)))
 
 
 @pytest.mark.parametrize("translational_input", ["platform", "vehicle"])

@@ -10,7 +10,7 @@ import pytest
 from motioncue import vestibular
 from motioncue.cueing.optimal import (MODES, OptimalConfig, OptimalWashout,
                                       design, design_mode)
-from motioncue.errors import ConfigError
+from motioncue.errors import ConfigError, InputDataError
 from motioncue.frames import GRAVITY
 from motioncue.lti import DiscreteLTI
 from motioncue.protocol import CueingInput, MotionCueingAlgorithm, neutral_state
@@ -162,6 +162,21 @@ def test_bad_weights_raise_config_error(field, value):
 def test_unknown_vestibular_set_is_refused():
     with pytest.raises(ConfigError, match="vestibular"):
         OptimalConfig.preset("davsi", vestibular="unknown")
+
+
+def test_simulate_refuses_non_finite_input_naming_the_sample():
+    f, omega = np.tile(REST, (10, 1)), np.zeros((10, 3))
+    omega[4, 2] = np.nan
+    mca = OptimalWashout()
+    mca.reset(STATE)
+    with pytest.raises(InputDataError, match=r"'omega'.*row 4.*not finite.*column 2.*nan"):
+        mca.simulate(f, omega)
+    # nothing was consumed: the filter continues as a fresh one would
+    omega[4, 2] = 0.0
+    fresh = OptimalWashout()
+    fresh.reset(STATE)
+    np.testing.assert_allclose(mca.simulate(f, omega)[0], fresh.simulate(f, omega)[0], rtol=0,
+                               atol=0)
 
 
 def test_simulate_gives_the_numbers_of_step():

@@ -75,11 +75,18 @@ def finite_array(field: str, value: Any, shape: tuple[int | None, ...] | None = 
 
 
 def signal_pair(f: Any, omega: Any) -> tuple[np.ndarray, np.ndarray]:
-    """``f`` and ``omega`` as float arrays of one shape ``(n, 3)`` (the batch input of the
-    filter MCAs' ``simulate``), else :class:`~motioncue.errors.InputDataError`."""
+    """``f`` and ``omega`` as finite float arrays of one shape ``(n, 3)`` (the batch input of
+    the filter MCAs' ``simulate``), else :class:`~motioncue.errors.InputDataError` naming the
+    array, the first bad row and column and the value."""
     f = np.asarray(f, dtype=float)
     omega = np.asarray(omega, dtype=float)
     if f.ndim != 2 or f.shape[1] != 3 or omega.shape != f.shape:
         raise InputDataError("f/omega", f"must both have shape (n, 3), got {f.shape}, "
                              f"{omega.shape}")
+    for name, arr in (("f", f), ("omega", omega)):
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            row, col = (int(i) for i in np.argwhere(bad)[0])
+            raise InputDataError(name, f"is not finite (NaN or inf) in column {col}", row=row,
+                                 value=float(arr[row, col]))
     return f, omega

@@ -424,8 +424,6 @@ class ClassicalWashout:
         of the whole input can be done after it.
         """
         f, omega = signal_pair(f, omega)
-        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(omega))):
-            raise InputDataError("f/omega", "is not finite")
         n = f.shape[0]
         f_lp = self._tilt.simulate(f[:, :2] * self._k_tilt)
         w_hp = self._rot.simulate(omega * self._k_rot)
