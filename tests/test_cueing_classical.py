@@ -263,6 +263,49 @@ def test_tilt_rate_never_exceeds_the_limit_on_a_large_step():
     np.testing.assert_allclose(peak, [TILT_RATE_LIMITS.roll, TILT_RATE_LIMITS.pitch], rtol=1e-12)
 
 
+def test_tilt_acceleration_is_limited_and_a_step_arrives_without_overshoot():
+    n = 3000
+    f = np.tile(REST, (n, 1))
+    f[50:, 0] += 4.0
+    f[50:, 1] += -4.0
+    limit = (0.8, 1.2)                                  # (x -> pitch, y -> roll) [rad/s^2]
+    _, _, _, diag = run(preset(tilt_accel_limit=limit), f)
+    tilt = np.array([[d["tilt_roll"], d["tilt_pitch"]] for d in diag])
+    rate = np.array([[d["tilt_rate_roll"], d["tilt_rate_pitch"]] for d in diag])
+    target = np.array([[d["tilt_target_roll"], d["tilt_target_pitch"]] for d in diag])
+    acc = np.abs(np.diff(np.vstack([np.zeros(2), rate]), axis=0)) / DT
+    assert np.all(acc <= np.array(limit[::-1]) * (1 + 1e-12))
+    assert np.all(np.abs(rate) <= [TILT_RATE_LIMITS.roll, TILT_RATE_LIMITS.pitch])
+    # the rate limit is still reached, and the tilt lands on the (settled) target
+    np.testing.assert_allclose(np.abs(rate).max(axis=0),
+                               [TILT_RATE_LIMITS.roll, TILT_RATE_LIMITS.pitch], rtol=1e-12)
+    np.testing.assert_allclose(tilt[-1], target[-1], rtol=0, atol=1e-12)
+    # braking ahead of the target: overshoot below 0.03 deg (a few accel * dt^2)
+    sign = np.sign(target[-1])
+    assert np.max(sign * (tilt - target[-1])) < 5e-4
+
+
+def test_tilt_rate_limiter_alone_is_the_thesis_limiter():
+    """``tilt_accel_limit=None``: B.1's saturation on the rate alone. Where the tilt catches
+    up with its target the rate drops from the limit to the target's rate in one sample."""
+    f = np.tile(REST, (600, 1))
+    f[50:, 1] += -4.0
+    peaks = {}
+    for limit in (None, (1.0, 1.0)):
+        _, _, _, diag = run(preset(tilt_accel_limit=limit), f)
+        rate = np.array([d["tilt_rate_roll"] for d in diag])
+        tilt = np.array([d["tilt_roll"] for d in diag])
+        target = np.array([d["tilt_target_roll"] for d in diag])
+        peaks[limit] = np.abs(np.diff(rate)).max() / DT
+        if limit is None:
+            # while limited the tilt moves at exactly the limit, and then it is on target
+            caught = np.flatnonzero(np.abs(tilt - target) < 1e-15)
+            k = caught[caught > 60][0]
+            np.testing.assert_allclose(abs(rate[k - 2]), TILT_RATE_LIMITS.roll, rtol=1e-12)
+            np.testing.assert_allclose(tilt[k:], target[k:], rtol=0, atol=1e-15)
+    assert peaks[None] > 2.0 and peaks[(1.0, 1.0)] <= 1.0 + 1e-12
+
+
 def test_tilt_rate_never_exceeds_the_limit_on_a_slalom():
     f, omega = slalom(4000)
     _, rate, _, diag = run(preset(), f, omega)
@@ -282,6 +325,7 @@ def test_tilt_rate_never_exceeds_the_limit_on_a_slalom():
     ("tilt_lowpass", "first_order"),
     ("dt", 0.0),
     ("gain", float("nan")),
+    ("tilt_accel_limit", (-1.0, 1.0)),
 ])
 def test_bad_fields_raise_config_error_naming_the_field(field, value):
     with pytest.raises(ConfigError, match=field):

@@ -30,6 +30,9 @@ def test_tuned_filter_keeps_every_leg_in_range_in_the_emulator(kind, scenario):
     assert res.legs.min() > lo and res.legs.max() < hi
     counts = res.event_counts()
     assert counts.get("end_stop", 0) == 0 and counts.get("setpoint_clamped", 0) == 0, counts
+    if kind == "classical":
+        # the tilt limiter's acceleration limit keeps the servos out of saturation
+        assert counts.get("acceleration_limit", 0) == 0, counts
     ind = res.indicators()
     # the filters cue in the right direction overall: the sway cue correlates positively
     assert ind["tracking"]["sway"]["cc"] > 0.0

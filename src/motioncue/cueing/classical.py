@@ -159,6 +159,26 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
 
+def _limited_rate(target: float, target_prev: float, angle: float, rate: float,
+                  rate_max: float, accel_max: float, dt: float) -> float:
+    """The next rate of an angle that follows ``target`` with ``|rate| <= rate_max`` and
+    ``|d rate / dt| <= accel_max`` (one axis, one sample).
+
+    Exact following (``(target - angle) / dt``) unless a limit binds. Towards the target the
+    speed relative to the target is held to ``sqrt(2 accel_max gap)``, where ``gap`` is what
+    stays to close if the target keeps its rate: the largest speed from which the angle can
+    still brake onto the target, so that it arrives without overshoot.
+    """
+    follow = (target - angle) / dt
+    target_rate = (target - target_prev) / dt
+    gap = target_prev - angle
+    brake = target_rate + math.copysign(math.sqrt(2.0 * accel_max * abs(gap)), gap)
+    if (gap > 0.0 and follow > brake) or (gap < 0.0 and follow < brake):
+        follow = brake
+    step = accel_max * dt
+    return _clip(_clip(follow, -rate_max, rate_max), rate - step, rate + step)
+
+
 def _tilt_target(f_x: float, f_y: float, pitch_max: float, roll_max: float):
     """Scalar :func:`tilt_from_specific_force` (numpy's per-call overhead dominates on scalars)."""
     pitch = _clip(math.asin(_clip(f_x / _G, -1.0, 1.0)), -pitch_max, pitch_max)
@@ -204,6 +224,12 @@ class ClassicalConfig:
     tilt_rate_limit: Axis2 | None = None
     """Largest tilt rate (x -> pitch, y -> roll) [rad/s]; None: vestibular.TILT_RATE_LIMITS
     (3.6 and 3.0 deg/s, Table 1)."""
+    tilt_accel_limit: Axis2 | None = (1.0, 1.0)
+    """Largest tilt acceleration (x -> pitch, y -> roll) [rad/s^2] of the tilt-rate limiter,
+    which then also brakes ahead of the target so that it arrives without overshoot; None:
+    the thesis' limiter on the rate alone, whose corners are acceleration steps of up to
+    ``tilt_rate_limit / dt`` (5 rad/s^2 at 100 Hz) that the legs' servos saturate on. Ours:
+    1 rad/s^2 reaches the full 3 deg/s in 0.05 s and costs 0.08 deg of tilt per corner."""
     max_tilt: Axis2 = (math.radians(20.0), math.radians(20.0))
     """Largest tilt angle (x -> pitch, y -> roll) [rad]; the tilt target is clipped to it."""
     rate_limit_tilt: bool = True
@@ -245,6 +271,10 @@ class ClassicalConfig:
             object.__setattr__(self, "tilt_rate_limit",
                                per_axis(own, "tilt_rate_limit", self.tilt_rate_limit, 2,
                                         unit="rad/s"))
+        if self.tilt_accel_limit is not None:
+            object.__setattr__(self, "tilt_accel_limit",
+                               per_axis(own, "tilt_accel_limit", self.tilt_accel_limit, 2,
+                                        unit="rad/s^2"))
         max_tilt = per_axis(own, "max_tilt", self.max_tilt, 2, unit="rad")
         if max(max_tilt) > math.pi / 2:
             raise ConfigError(f"{own}.max_tilt", self.max_tilt, "angles <= pi/2 [rad]")
@@ -357,6 +387,8 @@ class ClassicalWashout:
         self.dt = c.dt
         self.horizon = np.empty(0)
         self._rate_limit = tuple(c.tilt_rate_limit_resolved[::-1])  # (roll, pitch)
+        self._accel_limit = (None if c.tilt_accel_limit is None
+                             else tuple(c.tilt_accel_limit[::-1]))  # (roll, pitch)
         self._max_tilt = (c.max_tilt[0], c.max_tilt[1])  # (pitch, roll)
         self._k_trans = c.gain * np.array(c.translational_gain)
         self._k_tilt = np.array(c.tilt_gain)
@@ -457,8 +489,15 @@ class ClassicalWashout:
             # limit the rate itself, then integrate it: the commanded tilt rate is then within
             # the limit exactly (not just up to rounding of an angle difference)
             lim_roll, lim_pitch = self._rate_limit
-            rate_roll = _clip((roll_t - m.tilt[0]) / dt, -lim_roll, lim_roll)
-            rate_pitch = _clip((pitch_t - m.tilt[1]) / dt, -lim_pitch, lim_pitch)
+            if self._accel_limit is None:
+                rate_roll = _clip((roll_t - m.tilt[0]) / dt, -lim_roll, lim_roll)
+                rate_pitch = _clip((pitch_t - m.tilt[1]) / dt, -lim_pitch, lim_pitch)
+            else:
+                acc_roll, acc_pitch = self._accel_limit
+                rate_roll = _limited_rate(roll_t, m.tilt_target[0], m.tilt[0], m.tilt_rate[0],
+                                          lim_roll, acc_roll, dt)
+                rate_pitch = _limited_rate(pitch_t, m.tilt_target[1], m.tilt[1],
+                                           m.tilt_rate[1], lim_pitch, acc_pitch, dt)
             tilt_rate = np.array([rate_roll, rate_pitch])
             tilt = m.tilt + tilt_rate * dt
         else:
