@@ -194,7 +194,8 @@ def _breakdown(name: str) -> dict:
     slalom). Reading the timers costs Python time, so this run is not one of the timed ones."""
     from motioncue import scenarios, simulate
     from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, Integrator,  # noqa: F401
-                                       NMPCConfig, NonlinearMPC, graded_steps, uniform_steps)
+                                       NMPCConfig, NonlinearMPC, SolverOptions, graded_steps,
+                                       uniform_steps)
 
     mca = NonlinearMPC(eval(CONFIGS[name][0]))  # noqa: S307 - expressions of this file only
     s, rec = mca.solver._solver, {"feedback": [], "preparation": []}
