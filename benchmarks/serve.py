@@ -37,6 +37,7 @@ import numpy as np
 CASES = (("classical", "realtime", {}, None, "sleep"), ("classical", "lockstep", {}, None, "sleep"),
          ("nmpc", "realtime", {}, None, "sleep"), ("nmpc", "lockstep", {}, None, "sleep"),
          ("nmpc", "realtime", {"horizon": 20}, None, "sleep"),
+         ("nmpc", "realtime", {"feedback": "qp"}, None, "sleep"),
          ("classical", "realtime", {}, None, "spin"), ("nmpc", "realtime", {}, None, "spin"),
          ("classical", "realtime", {}, 50, "sleep"), ("nmpc", "realtime", {}, 50, "sleep"))
 

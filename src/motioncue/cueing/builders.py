@@ -95,7 +95,7 @@ def nmpc_weights(name: str):
 @register("nmpc")
 def nmpc(platform, dt, scenario=None, reference=None, *, horizon: int | None = None,
          adaptive_weights: bool | None = None, solver: str | None = None, time_steps=None,
-         weights="tuned", **overrides):
+         weights="tuned", feedback: str | None = None, **overrides):
     """Nonlinear MPC (chapter 1, appendix D).
 
     Parameters
@@ -110,6 +110,8 @@ def nmpc(platform, dt, scenario=None, reference=None, *, horizon: int | None = N
         An explicit (e.g. graded) grid [s]; overrides ``horizon``.
     weights : {"tuned", "table2"} or CostWeights
         Cost weights, see :func:`nmpc_weights`.
+    feedback : {"advanced_step", "qp"}, optional
+        ``SolverOptions.feedback`` (default: the advanced step).
     """
     from dataclasses import replace
 
@@ -126,4 +128,6 @@ def nmpc(platform, dt, scenario=None, reference=None, *, horizon: int | None = N
         cfg = replace(cfg, adaptive=replace(cfg.adaptive, mode="constant"))
     if solver is not None:
         cfg = replace(cfg, backend=solver)
+    if feedback is not None:
+        cfg = replace(cfg, solver=replace(cfg.solver, feedback=feedback))
     return NonlinearMPC(cfg, platform=platform)
