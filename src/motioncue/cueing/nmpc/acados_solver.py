@@ -12,6 +12,14 @@ N = 50, DESIGN.md). This module compiles a small C helper into the solver librar
 references of every stage, the parameters, the iterate (for shifting and fallback) and the
 feedback step itself.
 
+Advanced step (``SolverOptions.feedback = "advanced_step"``, the default): the preparation
+phase also solves the QP, at a predicted state (:meth:`AcadosRTISolver.prepare_advanced`), and
+the feedback phase (:meth:`AcadosRTISolver.feedback_sensitivity`) replaces the QP's right-hand
+side by the measured-minus-predicted state and the reference change and back-solves it through
+HPIPM's last factorization (``eval_sens`` of the condensed QP, then expansion): the tangential
+predictor, added to the iterate. With the active set unchanged it is the QP at the measured
+data (checked in the tests).
+
 Reference correction: acados computes the cost gradient in the preparation phase, so a
 preview that arrives with the measurement would otherwise be used one sample late. With a
 Gauss-Newton Hessian the QP depends on the reference only through the gradient,
