@@ -7,6 +7,8 @@ thesis' default (Ts = 0.01 s, N = 50) and a coarser one with the same 0.5 s look
 (Ts = 0.02 s, N = 25) that keeps the closed-loop runs and the IPOPT reference short.
 """
 
+import contextlib
+
 import numpy as np
 import pytest
 
@@ -95,15 +97,29 @@ def test_horizon_is_the_shooting_grid(default_mca):
 
 
 # ------------------------------------------------------------------------- RTI mechanics
+@contextlib.contextmanager
+def _tight_qp(mca):
+    """QPs solved to 1e-12 from a cold start (for exact comparisons); then the configured
+    options again and the controller reset."""
+    s, opts = mca.solver._solver, mca.config.solver
+    tols = ("qp_tol_stat", "qp_tol_eq", "qp_tol_ineq", "qp_tol_comp")
+    for k in tols:
+        s.options_set(k, 1e-12)
+    s.options_set("qp_warm_start", 0)
+    try:
+        yield
+    finally:
+        for k in tols:
+            s.options_set(k, opts.qp_tol)
+        s.options_set("qp_warm_start", opts.qp_warm_start)
+        mca.reset(None)
+
+
 def test_feedback_reference_correction_is_exact(default_mca):
     """Correcting the prepared gradient equals preparing with the new reference (GN)."""
     mca, s = default_mca, default_mca.solver
     N = mca.config.N
-    tight = dict(qp_tol_stat=1e-12, qp_tol_eq=1e-12, qp_tol_ineq=1e-12, qp_tol_comp=1e-12,
-                 qp_warm_start=0)
-    for k, v in tight.items():
-        s._solver.options_set(k, v)
-    try:
+    with _tight_qp(mca):
         t = np.linspace(0.0, 0.5, N + 1)
         old = np.zeros((N + 1, 6))
         new = np.column_stack([0.3 * np.sin(3 * t), 1.0 + 0 * t, 0 * t, 0.02 * t, 0 * t, 0.05 + 0 * t])
@@ -125,11 +141,6 @@ def test_feedback_reference_correction_is_exact(default_mca):
         assert st1 == st2 == 0
         np.testing.assert_allclose(u1, u2, rtol=1e-7, atol=1e-9)
         assert np.abs(u2).max() > 0.1      # the new reference really moves the platform
-    finally:
-        for k in ("qp_tol_stat", "qp_tol_eq", "qp_tol_ineq", "qp_tol_comp"):
-            s._solver.options_set(k, mca.config.solver.qp_tol)
-        s._solver.options_set("qp_warm_start", mca.config.solver.qp_warm_start)
-        mca.reset(None)
 
 
 def test_advanced_step_feedback_is_the_qp_at_the_measured_state(default_mca):
@@ -139,11 +150,7 @@ def test_advanced_step_feedback_is_the_qp_at_the_measured_state(default_mca):
     both (to the interior point's tolerance)."""
     mca, s = default_mca, default_mca.solver
     N, m = mca.config.N, mca.model
-    tight = dict(qp_tol_stat=1e-12, qp_tol_eq=1e-12, qp_tol_ineq=1e-12, qp_tol_comp=1e-12,
-                 qp_warm_start=0)
-    for k, v in tight.items():
-        s._solver.options_set(k, v)
-    try:
+    with _tight_qp(mca):
         t = np.linspace(0.0, 0.5, N + 1)
         guess = np.column_stack([0.1 + 0 * t, 0.05 * t, 0 * t, 0 * t, 0.01 + 0 * t, 0 * t])
         new = guess + np.column_stack([0.05 * np.sin(4 * t), 0.08 + 0 * t, 0 * t, 0.005 * t,
@@ -175,11 +182,6 @@ def test_advanced_step_feedback_is_the_qp_at_the_measured_state(default_mca):
         np.testing.assert_allclose(u1, u2, rtol=0, atol=1e-6)
         np.testing.assert_allclose(U1, U2, rtol=0, atol=1e-6)
         np.testing.assert_allclose(X1, X2, rtol=0, atol=1e-6)
-    finally:
-        for k in ("qp_tol_stat", "qp_tol_eq", "qp_tol_ineq", "qp_tol_comp"):
-            s._solver.options_set(k, mca.config.solver.qp_tol)
-        s._solver.options_set("qp_warm_start", mca.config.solver.qp_warm_start)
-        mca.reset(None)
 
 
 def test_advanced_step_solves_the_qp_where_a_leg_would_pass_its_margin(coarse_mca, platform):

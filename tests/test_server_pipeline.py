@@ -256,43 +256,6 @@ class FailingMCA:
         return {"solver_failures": float(self.failures), "status": 0.0}
 
 
-class PreparingMCA(FailingMCA):
-    """An MPC-like MCA with a preparation phase that needs the emulator step to run at the
-    same time (it waits for it)."""
-
-    defer_preparation = True
-
-    def __init__(self, emulator_ran):
-        super().__init__(10**9, "none")
-        self.emulator_ran, self.prepared, self.overlapped = emulator_ran, 0, []
-
-    def prepare(self):
-        self.overlapped.append(self.emulator_ran.wait(timeout=5.0))
-        self.emulator_ran.clear()
-        self.prepared += 1
-
-
-def test_the_preparation_phase_runs_while_the_emulator_steps(platform):
-    import threading
-
-    ran = threading.Event()
-    mca = PreparingMCA(ran)
-    pipe = CueingPipeline(config(), platform=platform, mca=mca)
-    emulator_step = pipe.emulator.step
-
-    def step(cmd):
-        ran.set()
-        return emulator_step(cmd)
-
-    pipe.emulator.step = step
-    d = Driver(pipe)
-    d.until(Phase.WAITING)
-    for _ in range(20):
-        d.tick(sample=((0, 0, -9.81), (0, 0, 0)))
-    assert pipe.phase is Phase.RUNNING
-    assert mca.prepared >= 19 and all(mca.overlapped), mca.overlapped
-
-
 @pytest.mark.parametrize("mode", ["raise", "nan"])
 def test_mca_errors_wash_out(platform, mode):
     pipe = CueingPipeline(config(), platform=platform, mca=FailingMCA(50, mode))

@@ -26,8 +26,6 @@ Phases (:class:`Phase`)::
 from __future__ import annotations
 
 import logging
-import weakref
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
@@ -193,7 +191,6 @@ class CueingPipeline:
         self._pending: list[Control] = []
         self._pending_feedback: PlatformCommand | None = None
         self._ramp_finished = False
-        self._pool: ThreadPoolExecutor | None = None
         self._mca_active = False
         self._t0: float | None = None
         self._tick = 0
@@ -446,33 +443,16 @@ class CueingPipeline:
     def after_send(self) -> None:
         """Work that can wait until the command is on the wire: the platform feedback
         (emulator step) and an MPC's preparation phase. Idempotent; :meth:`tick` calls it
-        first if the loop did not.
-
-        The two are independent (the preparation works from the MPC's own prediction, the
-        emulator from the command), so with an emulator they run at the same time: the
-        preparation on a worker thread, whose solver calls release the GIL."""
+        first if the loop did not."""
         cmd = self._pending_feedback
         if cmd is None:
             return
         self._pending_feedback = None
-        prepare = getattr(self.mca, "prepare", None) if self._mca_active else None
-        if not callable(prepare):
-            self._feedback(cmd)
-        elif self.emulator is None:
-            self._feedback(cmd)
-            prepare()
-        else:
-            job = self._worker().submit(prepare)
-            try:
-                self._feedback(cmd)
-            finally:
-                job.result()
-
-    def _worker(self) -> ThreadPoolExecutor:
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mc-prepare")
-            weakref.finalize(self, self._pool.shutdown, wait=False)
-        return self._pool
+        self._feedback(cmd)
+        if self._mca_active:
+            prepare = getattr(self.mca, "prepare", None)
+            if callable(prepare):
+                prepare()
 
     # ================================================================== tick parts
     def _step_mca(self, sample: Sample):
