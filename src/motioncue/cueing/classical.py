@@ -167,7 +167,7 @@ def _limited_rate(target: float, target_prev: float, angle: float, rate: float,
     Exact following (``(target - angle) / dt``) unless a limit binds. Towards the target the
     speed relative to the target is held to ``sqrt(2 accel_max gap)``, where ``gap`` is what
     stays to close if the target keeps its rate: the largest speed from which the angle can
-    still brake onto the target, so that it arrives without overshoot.
+    still brake onto the target; sampling leaves an overshoot of a few ``accel_max dt^2``.
     """
     follow = (target - angle) / dt
     target_rate = (target - target_prev) / dt
@@ -226,7 +226,7 @@ class ClassicalConfig:
     (3.6 and 3.0 deg/s, Table 1)."""
     tilt_accel_limit: Axis2 | None = (1.0, 1.0)
     """Largest tilt acceleration (x -> pitch, y -> roll) [rad/s^2] of the tilt-rate limiter,
-    which then also brakes ahead of the target so that it arrives without overshoot; None:
+    which then also brakes ahead of the target (overshoot a few ``accel * dt^2``); None:
     the thesis' limiter on the rate alone, whose corners are acceleration steps of up to
     ``tilt_rate_limit / dt`` (5 rad/s^2 at 100 Hz) that the legs' servos saturate on. Ours:
     1 rad/s^2 reaches the full 3 deg/s in 0.05 s and costs 0.08 deg of tilt per corner."""

@@ -55,7 +55,7 @@ __all__ = ["AcadosRTISolver", "solver_directory", "STATUS"]
 STATUS = {0: "success", 1: "nan_detected", 2: "maxiter", 3: "minstep", 4: "qp_failure",
           5: "ready"}
 
-_HELPER_VERSION = 5
+_HELPER_VERSION = 6
 
 _HELPER_H = """\
 #ifndef MC_CUSTOM_H_
@@ -159,11 +159,11 @@ int @NAME@_mc_get_iterate(@NAME@_solver_capsule* c, double *x, double *u)
     return 0;
 }
 
-/* Add -scaling_k J_k[:, :NREF] dw_k to the prepared cost gradient of every stage, where
- * dw_k = W (y_ref_new - y_ref_old) restricted to the first NREF residuals; then store the
- * new references so the next preparation starts from them. */
-int @NAME@_mc_correct_reference(@NAME@_solver_capsule* c, double *dw, double *yref,
-                                 double *yref_e)
+/* The gradient change of a reference change: out_k = beta out_k - scaling_k J_k[:, :NREF]
+ * dw_k on the [u; x] part of every stage, where dw_k = W (y_ref_new - y_ref_old) restricted
+ * to the first NREF residuals (Gauss-Newton: the reference enters the QP only there). */
+static void mc_reference_gradient(@NAME@_solver_capsule* c, double *dw, double beta,
+                                  struct blasfeo_dvec *out)
 {
     int N = c->nlp_dims->N;
     mc_memory *m = (mc_memory *) c->custom_update_memory;
@@ -175,9 +175,18 @@ int @NAME@_mc_correct_reference(@NAME@_solver_capsule* c, double *dw, double *yr
         ocp_nlp_cost_nls_model *cmod = (ocp_nlp_cost_nls_model *) c->nlp_in->cost[i];
         int nv = c->nlp_dims->nu[i] + c->nlp_dims->nx[i];
         blasfeo_pack_dvec(MC_NREF, dw + i * MC_NREF, 1, &m->dw, 0);
-        blasfeo_dgemv_n(nv, MC_NREF, -cmod->scaling, &cm->Jt, 0, 0, &m->dw, 0, 1.0,
-                        nlp_mem->cost_grad + i, 0, nlp_mem->cost_grad + i, 0);
+        blasfeo_dgemv_n(nv, MC_NREF, -cmod->scaling, &cm->Jt, 0, 0, &m->dw, 0, beta,
+                        out + i, 0, out + i, 0);
     }
+}
+
+/* Add the gradient change of dw to the prepared cost gradient of every stage; then store the
+ * new references so the next preparation starts from them. */
+int @NAME@_mc_correct_reference(@NAME@_solver_capsule* c, double *dw, double *yref,
+                                 double *yref_e)
+{
+    ocp_nlp_sqp_rti_memory *rti = (ocp_nlp_sqp_rti_memory *) c->nlp_solver->mem;
+    mc_reference_gradient(c, dw, 1.0, rti->nlp_mem->cost_grad);
     @NAME@_mc_set_reference(c, yref, yref_e, NULL);
     return 0;
 }
@@ -212,22 +221,13 @@ int @NAME@_mc_feedback_sens(@NAME@_solver_capsule* c, double *dx0, double *dw, d
     ocp_nlp_sqp_rti_memory *rti = (ocp_nlp_sqp_rti_memory *) s->mem;
     ocp_nlp_sqp_rti_workspace *work = (ocp_nlp_sqp_rti_workspace *) s->work;
     ocp_nlp_memory *nlp_mem = rti->nlp_mem;
-    mc_memory *m = (mc_memory *) c->custom_update_memory;
     ocp_qp_in *qp = nlp_mem->qp_in;
     ocp_qp_out *dz = work->tmp_qp_out;
     int N = dims->N;
     d_ocp_qp_set_rhs_zero(qp);
     d_ocp_qp_set_lbx(0, dx0, qp);
     d_ocp_qp_set_ubx(0, dx0, qp);
-    for (int i = 0; i <= N; i++)
-    {
-        ocp_nlp_cost_nls_memory *cm = (ocp_nlp_cost_nls_memory *) nlp_mem->cost[i];
-        ocp_nlp_cost_nls_model *cmod = (ocp_nlp_cost_nls_model *) c->nlp_in->cost[i];
-        int nv = dims->nu[i] + dims->nx[i];
-        blasfeo_pack_dvec(MC_NREF, dw + i * MC_NREF, 1, &m->dw, 0);
-        blasfeo_dgemv_n(nv, MC_NREF, -cmod->scaling, &cm->Jt, 0, 0, &m->dw, 0, 0.0,
-                        qp->rqz + i, 0, qp->rqz + i, 0);
-    }
+    mc_reference_gradient(c, dw, 0.0, qp->rqz);
     config->qp_solver->eval_sens(config->qp_solver, dims->qp_solver, qp, dz,
                                  opts->nlp_opts->qp_solver_opts, nlp_mem->qp_solver_mem,
                                  work->nlp_work->qp_work);

@@ -148,7 +148,8 @@ class NonlinearMPC:
             pose, rate = np.zeros(6), np.zeros(6)
         x0 = m.state_from_pose(pose, rate)
         self._x_pred = x0.copy()
-        self._x_pred_used, self._x_adv = x0.copy(), x0.copy()
+        self._x_adv = x0.copy()
+        self._mismatch = np.zeros(m.nx)   # measured minus predicted state of the last step
         self._u_last = np.zeros(m.nu)
         self._X = np.tile(x0, (self.config.N + 1, 1))
         self._U = np.zeros((self.config.N, m.nu))
@@ -177,7 +178,7 @@ class NonlinearMPC:
         tic = time.perf_counter()
         m, cfg = self.model, self.config
         x0, measured_ok = self._initial_state(state)
-        self._x_pred_used = self._x_pred
+        self._mismatch = x0 - self._x_pred
         perceived, ref_ok = self._reference(inp)
         status, qp_status, qp_iter = -1, -1, 0
         u0 = None
@@ -266,7 +267,7 @@ class NonlinearMPC:
         if self._advanced_step:
             # the measured-minus-predicted state of this sample is expected again in the next
             # (the servo's lag or lead); the QP is solved there and the predictor covers the rest
-            x_adv = x_next + (self._x0 - self._x_pred_used) if not self._failed else x_next
+            x_adv = x_next if self._failed else x_next + self._mismatch
             if not np.all(np.isfinite(x_adv)):
                 x_adv = x_next
             status, _ = self.solver.prepare_advanced(x_adv)
@@ -360,9 +361,9 @@ class NonlinearMPC:
 
     def _predictor_leaves_limits(self, x0: np.ndarray, u: np.ndarray) -> bool:
         """Whether ``u`` takes a leg past half of the planned margin of its stroke or speed
-        at the next measurement: the end of the first interval, with this sample's
-        measured-minus-predicted pose rate carried over."""
-        m, h = self.model, self.config.time_steps[0]
+        at the next measurement, one sample ahead, with this sample's measured-minus-predicted
+        pose rate carried over."""
+        m, h = self.model, self.dt
         pose, rate = m.pose_of(x0)
         accel = m.pose_accel_of(u)
         end = pose + rate * h + 0.5 * accel * h * h
@@ -374,7 +375,7 @@ class NonlinearMPC:
             return True
         if v_cap is None:
             return False
-        _, miss = m.pose_of(x0 - self._x_pred_used)
+        _, miss = m.pose_of(self._mismatch)
         speed = self.platform.jacobian(end, wrt="pose") @ (rate + miss + accel * h)
         return bool(np.max(np.abs(speed)) > v_cap)
 
