@@ -22,8 +22,11 @@ $(STAMP): pyproject.toml Makefile
 demo: $(STAMP)
 	$(BIN)/motioncue demo --out out/demo
 
+# Two workers (CI has 2 cores); each test file runs whole on one worker, so a module's
+# fixtures are computed once.
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/motioncue bench all

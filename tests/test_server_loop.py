@@ -1,7 +1,7 @@
 """The server over real UDP sockets on 127.0.0.1: equality with simulate() in every format,
 watchdog washout, ramps and e-stop through the control socket and HTTP, fuzzing, replay.
 
-Every wait is bounded; the 60 s fuzz run is marked ``slow`` (it still runs in ``make test``).
+Every wait is bounded; the 20 s fuzz run is marked ``slow`` (it still runs in ``make test``).
 """
 
 import argparse
@@ -354,8 +354,13 @@ def _fuzz_packets(rng, seq, last_valid):
     return encode_native(seq - 9, (seq - 9) * DT, (0.0, 0.0, -9.81), (0.0, 0.0, 0.0)), "out_of_order"
 
 
+#: Length of the fuzz run [s]: about 2000 bad packets of 8 kinds, enough for every reason to
+#: occur many times; the counting is a mechanism, so a longer run checks nothing more.
+FUZZ_SECONDS = 20.0
+
+
 @pytest.mark.slow
-def test_fuzz_60s_every_bad_packet_counted(platform):
+def test_fuzz_every_bad_packet_counted(platform):
     rx = CommandReceiver()
     cfg = server_config(rx.port, mode="realtime", safety={"watchdog_timeout": 1.0})
     server = MotionServer(cfg, platform=platform, mca=make_mca("classical", platform))
@@ -368,7 +373,7 @@ def test_fuzz_60s_every_bad_packet_counted(platform):
         sc = scenarios.get("slalom")
         t0 = time.monotonic()
         k = 0
-        while time.monotonic() - t0 < 60.0:
+        while time.monotonic() - t0 < FUZZ_SECONDS:
             seq = 2 * k + 2  # valid packets use even sequence numbers, bad "new" ones odd
             i = START + k % 1500
             valid = encode_native(seq, seq * DT, sc.f[i], sc.omega[i])
@@ -401,7 +406,7 @@ def test_fuzz_60s_every_bad_packet_counted(platform):
     if server.status.overruns == 0:
         assert overflow == 0 and c["accepted"] == k
         assert c["dropped"] == {r: expected.get(r, 0) for r in c["dropped"]}
-    assert sum(expected.values()) > 3000 and set(expected) == set(DROP_REASONS)
+    assert sum(expected.values()) > 0.75 * FUZZ_SECONDS / DT and set(expected) == set(DROP_REASONS)
     pk = rx.snapshot()
     # commands kept flowing: every slot sent, but for those a loaded machine made the loop skip
-    assert len(pk) + server.status.overruns > 0.9 * 60.0 / DT
+    assert len(pk) + server.status.overruns > 0.9 * FUZZ_SECONDS / DT
