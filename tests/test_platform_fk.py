@@ -55,14 +55,14 @@ def test_batch_matches_round_trip(p):
 def test_lengths_out_of_range_name_the_leg(p):
     lengths = p.neutral_legs.copy()
     lengths[3] = 1.95
-    with pytest.raises(WorkspaceError, match=r"leg 3.*1\.95"):
+    with pytest.raises(WorkspaceError, match=r"actuator 4.*1\.95"):
         p.forward_kinematics(lengths)
     lengths[3] = 1.2
-    with pytest.raises(WorkspaceError, match=r"leg 3.*1\.2"):
+    with pytest.raises(WorkspaceError, match=r"actuator 4.*1\.2"):
         p.forward_kinematics(lengths)
     batch = np.tile(p.neutral_legs, (4, 1))
     batch[2, 5] = 2.0
-    with pytest.raises(WorkspaceError, match=r"sample \(2,\) leg 5"):
+    with pytest.raises(WorkspaceError, match=r"sample \(2,\) actuator 6"):
         p.forward_kinematics_batch(batch)
 
 

@@ -98,12 +98,12 @@ def test_check_reachable_names_the_leg(p, table):
     pose = np.zeros(6)
     pose[0] = table["surge"].maximum + 0.01
     leg = table["surge"].maximum_leg
-    with pytest.raises(WorkspaceError, match=rf"leg {leg} length"):
+    with pytest.raises(WorkspaceError, match=rf"actuator {leg + 1} length"):
         p.check_reachable(pose)
     p.check_reachable(np.zeros(6))
     batch = np.zeros((4, 6))
     batch[2] = pose
-    with pytest.raises(WorkspaceError, match=rf"pose \(2,\): leg {leg}"):
+    with pytest.raises(WorkspaceError, match=rf"pose \(2,\): actuator {leg + 1}"):
         p.check_reachable(batch)
 
 

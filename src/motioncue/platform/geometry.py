@@ -158,15 +158,15 @@ class PlatformGeometry:
             raise ConfigError(
                 "p0_neutral", self.p0_neutral.tolist(),
                 f"a neutral position with every platform joint above its base joint (z down: "
-                f"platform z < base z), but leg {i} rises {-L[i, 2]:.4g} m")
+                f"platform z < base z), but actuator {i + 1} rises {-L[i, 2]:.4g} m")
         i_long, i_short = int(np.argmax(legs)), int(np.argmin(legs))
         if legs[i_long] > self.leg_max:
             raise ConfigError("leg_max", self.leg_max,
-                              f"a length >= the longest neutral leg, leg {i_long} = "
+                              f"a length >= the longest neutral leg, actuator {i_long + 1} = "
                               f"{legs[i_long]:.6g} m")
         if legs[i_short] < self.leg_min:
             raise ConfigError("leg_min", self.leg_min,
-                              f"a length <= the shortest neutral leg, leg {i_short} = "
+                              f"a length <= the shortest neutral leg, actuator {i_short + 1} = "
                               f"{legs[i_short]:.6g} m")
         top = self.p0_neutral + self.platform_joints
         for i in range(6):

@@ -318,7 +318,7 @@ def _check_lengths(lengths, leg_min, leg_max) -> np.ndarray:
         idx = tuple(int(i) for i in np.argwhere(outside)[0])
         where = f"sample {idx[:-1]} " if len(idx) > 1 else ""
         raise WorkspaceError(
-            f"{where}leg {idx[-1]}: length {lengths[idx]:.6g} m is outside "
+            f"{where}actuator {idx[-1] + 1}: length {lengths[idx]:.6g} m is outside "
             f"[leg_min, leg_max] = [{leg_min:.6g}, {leg_max:.6g}] m")
     return lengths
 

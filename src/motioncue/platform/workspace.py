@@ -46,11 +46,11 @@ class AxisExcursion:
     maximum: float
     """Upper limit [m or rad]."""
     minimum_leg: int | None
-    """Leg (0-based) that reaches its limit at ``minimum``."""
+    """Index (0-based; messages and plots say actuator ``index + 1``) of the leg that reaches its limit at ``minimum``."""
     minimum_bound: Bound
     """Which limit of that leg: ``"leg_min"`` or ``"leg_max"``."""
     maximum_leg: int | None
-    """Leg (0-based) that reaches its limit at ``maximum``."""
+    """Index (0-based; actuator ``index + 1``) of the leg that reaches its limit at ``maximum``."""
     maximum_bound: Bound
     """Which limit of that leg."""
 
@@ -104,7 +104,7 @@ class ExcursionTable:
         lines = [head]
         for k, e in enumerate(self.axes):
             s, unit = (np.rad2deg(1.0), "deg") if e.rotational else (1.0, "m")
-            why = f"leg {e.minimum_leg} {e.minimum_bound} / leg {e.maximum_leg} {e.maximum_bound}"
+            why = f"actuator {_n(e.minimum_leg)} {e.minimum_bound} / actuator {_n(e.maximum_leg)} {e.maximum_bound}"
             line = (f"{e.axis + ' [' + unit + ']':<11} {e.minimum * s:>9.4f} {e.maximum * s:>9.4f} "
                     f"{e.range * s:>8.4f}  {why:<30}")
             if reference is not None:
@@ -188,6 +188,11 @@ def is_reachable(geometry: PlatformGeometry, pose, margin: float = 0.0) -> np.nd
     return np.all(_margin(geometry, pose)[0] >= margin, axis=-1)
 
 
+def _n(leg: int | None) -> str:
+    """The actuator's number as users see it (1-6, as the plots name them), or ``-``."""
+    return "-" if leg is None else str(leg + 1)
+
+
 def check_reachable(geometry: PlatformGeometry, pose, margin: float = 0.0) -> None:
     """Raise :class:`WorkspaceError` naming the first pose and leg that are out of range."""
     m, l = _margin(geometry, pose)
@@ -196,7 +201,7 @@ def check_reachable(geometry: PlatformGeometry, pose, margin: float = 0.0) -> No
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
         where = f"pose {idx[:-1]}: " if len(idx) > 1 else ""
         raise WorkspaceError(
-            f"{where}leg {idx[-1]} length {l[idx]:.6g} m is outside "
+            f"{where}actuator {idx[-1] + 1} length {l[idx]:.6g} m is outside "
             f"[{geometry.leg_min + margin:.6g}, {geometry.leg_max - margin:.6g}] m "
             f"(leg range [{geometry.leg_min:g}, {geometry.leg_max:g}] m, margin {margin:g} m)")
 
