@@ -56,6 +56,7 @@ import time
 from .config import ServerConfig
 from .actuators import make_sink
 from .auth import ControlAuth
+from .live import LiveView, ObservedReference
 from .packets import Control, PacketDropped
 from .pipeline import CueingPipeline, Phase
 from .recording import Recorder
@@ -161,6 +162,10 @@ class MotionServer:
         self.auth = ControlAuth.from_config(config)        # the session token (0600 file)
         self.status = ServerStatus(config.status.window, config.dt, pipeline=self.pipeline,
                                    sources=self.sources, auth=self.auth)
+        # the live view's ring keeps the perceived reference: the generator is wrapped, its
+        # numbers are unchanged
+        self._observed = ObservedReference(self.pipeline.reference)
+        self.pipeline.reference = self._observed
         self.recorder = Recorder(config) if config.recording.path else None
         self._controls: collections.deque = collections.deque()   # from request()
         # (arrival, data, sender address) read from the socket, not yet fed
@@ -190,10 +195,15 @@ class MotionServer:
             s.setblocking(False)
             self._socks.append(s)
         self.http = None
+        self.live = None
         if config.status.http:
             # the published status: the HTTP thread never takes a lock the tick thread holds
+            self.live = LiveView(self.status, self.pipeline)
             self.http = StatusHTTPServer(config.status.http_port, self.status.published_json,
-                                         self.request, auth=self.auth)
+                                         self.request, auth=self.auth, pages=self.live.handle)
+            host, port = self.http.address
+            # the token travels in the fragment, which the browser never sends to the server
+            log.info("live view: http://%s:%d/live#token=%s", host, port, self.auth.token)
 
     def _bind(self, host: str, port: int, rcvbuf: int | None = None) -> socket.socket:
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -331,6 +341,7 @@ class MotionServer:
     def _tick(self, slot: float, start: float, realtime: bool) -> None:
         """One tick at ``slot`` (the command's time), started at ``start`` [s]."""
         out = self.pipeline.tick(slot)
+        self.status.ring.record(out.t, out.pose, self._observed.take())   # three row writes
         # published before the send (~20 us): whoever has seen this command can read its status
         self.status.last_output = out
         self.status.publish(start)

@@ -5,6 +5,7 @@ arrival-to-command latency, and composes them with the pipeline's counters into 
 :meth:`~ServerStatus.snapshot`. :class:`StatusHTTPServer` serves it on **127.0.0.1 only**:
 
 * ``GET /status`` (or ``/``): the snapshot as JSON;
+* ``GET /live`` and ``GET /live.json``: the live view (:mod:`motioncue.server.live`);
 * ``POST /start``, ``/stop``, ``/estop``, ``/reset``, ``/shutdown``: a control command
   (202 Accepted, applied at the next tick), only with the session token and a JSON body
   (:func:`motioncue.server.auth.check_http_request`).
@@ -26,6 +27,7 @@ from typing import Callable
 
 import numpy as np
 
+from .live import SignalRing
 from .packets import Control
 
 __all__ = ["ServerStatus", "StatusHTTPServer", "format_status_line"]
@@ -106,6 +108,8 @@ class ServerStatus:
         self.pipeline = pipeline
         self.sources = sources
         self.auth = auth
+        #: the last seconds of poses and perceived reference, for the live view
+        self.ring = SignalRing(1.0 / self.dt)
         self._raw: tuple = self._raw_windows()
         self._raw_time = -np.inf
         self._published: _Published | None = None
@@ -307,6 +311,9 @@ class StatusHTTPServer:
         The session token and counters; every request is checked with
         :func:`~motioncue.server.auth.check_http_request`. None: no checks (tests of the
         status alone only; the server always passes one).
+    pages : callable, optional
+        ``pages(path, query)`` for other ``GET`` paths: ``(code, content type, body, extra
+        headers)`` or None (404); the server passes :meth:`~motioncue.server.live.LiveView.handle`.
 
     Notes
     -----
@@ -322,10 +329,11 @@ class StatusHTTPServer:
     """
 
     def __init__(self, port: int, snapshot: Callable[[], dict | bytes], control: Callable[[Control], None],
-                 auth=None):
+                 auth=None, pages: Callable | None = None):
         self._snapshot = snapshot
         self._control = control
         self._auth = auth
+        self._pages = pages
         self.refused = 0
         # 127.0.0.1 only: the endpoint can e-stop and shut down the platform
         self._listen = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -425,18 +433,21 @@ class StatusHTTPServer:
         if len(body) < length:
             return  # the rest of the body is still on its way
         sel.modify(c.sock, selectors.EVENT_WRITE, c)  # no more reading from this one
-        code, payload, extra = self._handle(method, path, headers, body)
-        self._respond(sel, conns, c, code, payload, extra)
+        code, payload, extra, ctype = self._handle(method, path, headers, body)
+        self._respond(sel, conns, c, code, payload, extra, ctype)
 
     def _refuse(self, sel, conns, c, code: int, reason: str) -> None:
         if self._auth is not None:
             self._auth.count(f"http_{reason}")
         self._respond(sel, conns, c, code, {"error": reason})
 
-    def _respond(self, sel, conns, c: _Connection, code: int, payload, extra: dict | None = None) -> None:
+    def _respond(self, sel, conns, c: _Connection, code: int, payload, extra: dict | None = None,
+                 ctype: str = "application/json") -> None:
         data = payload if isinstance(payload, bytes) else json.dumps(payload).encode()
-        head = [f"HTTP/1.0 {code} {_REASONS.get(code, 'Error')}", "Content-Type: application/json",
-                f"Content-Length: {len(data)}", "Cache-Control: no-store", "Connection: close"]
+        # nosniff: a page of another origin cannot run a response as a script or style
+        head = [f"HTTP/1.0 {code} {_REASONS.get(code, 'Error')}", f"Content-Type: {ctype}",
+                f"Content-Length: {len(data)}", "Cache-Control: no-store", "Connection: close",
+                "X-Content-Type-Options: nosniff"]
         head += [f"{k}: {v}" for k, v in (extra or {}).items()]
         c.out = ("\r\n".join(head) + "\r\n\r\n").encode("latin-1") + data
         try:
@@ -465,7 +476,13 @@ class StatusHTTPServer:
 
     # ------------------------------------------------------------------ one request
     def _handle(self, method: str, path: str, headers, body: bytes):
-        """``(code, payload, extra headers)`` of one request."""
+        """``(code, payload, extra headers, content type)`` of one request."""
+        code, payload, extra = self._route(method, path, headers, body)
+        if isinstance(payload, tuple):   # a page: (content type, body)
+            return code, payload[1], extra, payload[0]
+        return code, payload, extra, "application/json"
+
+    def _route(self, method: str, path: str, headers, body: bytes):
         if self._auth is not None:
             from .auth import check_http_request
 
@@ -475,10 +492,14 @@ class StatusHTTPServer:
                 return code, {"error": reason}, ({"WWW-Authenticate": "Bearer"} if code == 401 else None)
         elif method not in ("GET", "POST"):
             return 405, {"error": "method"}, None
-        path = path.split("?", 1)[0]
+        path, _, query = path.partition("?")
         if method == "GET":
             if path.rstrip("/") in ("", "/status"):
                 return 200, self._snapshot(), None
+            page = self._pages(path, query) if self._pages is not None else None
+            if page is not None:
+                code, ctype, data, extra = page
+                return code, (ctype, data), extra
             return 404, {"error": f"unknown path {path}"}, None
         name = path.strip("/").upper()
         if name not in Control.__members__:
