@@ -43,6 +43,16 @@ def add_serve_arguments(parser) -> None:
     from .rig import add_setup_arguments  # --platform --input --output --format --template --layout --bits
 
     add_setup_arguments(parser)
+    parser.add_argument("--axis-map", default=None, metavar="MAP",
+                        help="signed axis map of the telemetry after its format's conversion, over the "
+                             "channels x y z (specific force) and roll pitch yaw (rate), e.g. "
+                             "'x=-y,y=x,yaw=-yaw'; unnamed channels unchanged (input.axis_map)")
+    parser.add_argument("--axis-gain", default=None, metavar="GAINS",
+                        help="gain per channel after the map, e.g. 'y=0.8,yaw=0.5' (input.axis_gain; "
+                             "the specific force's deviation from rest, never gravity)")
+    parser.add_argument("--axis-limit", default=None, metavar="LIMITS",
+                        help="clip limit per channel after the gain, e.g. 'x=6,y=6' [m/s^2, rad/s] "
+                             "(input.axis_limit)")
     parser.add_argument("--mca", default=None, help="override the configuration's MCA")
     parser.add_argument("--mode", choices=("realtime", "lockstep"), default=None,
                         help="override the timing mode")
@@ -73,6 +83,9 @@ def run_serve(args) -> int:
     from .rig import apply_setup_arguments
 
     data = apply_setup_arguments(args, load_config(args.config).to_dict() if args.config else {})
+    for flag in ("axis_map", "axis_gain", "axis_limit"):
+        if getattr(args, flag, None) is not None:
+            data["input"] = {**data.get("input", {}), flag: getattr(args, flag)}
     if args.mca:
         data["mca"] = args.mca
     if args.mode:

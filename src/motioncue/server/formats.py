@@ -418,7 +418,8 @@ def make_format_adapter(name: str, **kwargs) -> FormatAdapter:
 def make_adapter(config) -> TelemetryAdapter:
     """The telemetry adapter (hand-written or described as data) for an :class:`~motioncue.server.config.InputConfig`."""
     kw = dict(lever_arm=config.lever_arm, max_specific_force=config.max_specific_force,
-              max_angular_rate=config.max_angular_rate, stream_restart_gap=config.stream_restart_gap)
+              max_angular_rate=config.max_angular_rate, stream_restart_gap=config.stream_restart_gap,
+              axes=config.axes() if hasattr(config, "axes") else None)
     if config.format == "native":
         return NativeAdapter(**kw)
     if config.format == "outsim":

@@ -71,6 +71,8 @@ __all__ = [
     "encode_control",
     "parse_control",
     "decode_control",
+    "AXIS_NAMES",
+    "AxisMap",
     "TelemetryAdapter",
     "NativeAdapter",
     "OutSimAdapter",
@@ -479,6 +481,75 @@ def decode_control(data: bytes, key: str | bytes | None = None) -> Control:
 
 
 # ------------------------------------------------------------------------------------------
+# the signed axis map, per-axis gain and limit of the telemetry
+# ------------------------------------------------------------------------------------------
+
+#: The six telemetry channels: specific force along x, y, z and angular rate about x (roll),
+#: y (pitch), z (yaw), motioncue's vehicle frame (x forward, y right, z down).
+AXIS_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class AxisMap:
+    """A signed axis map, then a gain and a clip limit per channel (``input.axis_*``).
+
+    Attributes
+    ----------
+    source : tuple of 6 str
+        For each channel of :data:`AXIS_NAMES`, the signed channel of the converted telemetry
+        it takes: ``"+x"``, ``"-y"``, ... (forces from forces, rates from rates).
+    gain : tuple of 6 float
+        Multiplies each channel after the map and the lever arm [-] (the specific force's
+        deviation from rest, ``f - (0, 0, -g)``, so a gain never scales gravity).
+    limit : tuple of 6 (float or None)
+        Clips each channel's magnitude after the gain (force deviation from rest [m/s^2],
+        rate [rad/s]); None: no clip.
+
+    Notes
+    -----
+    The map acts on the deviation from rest, so flipping ``z`` flips the heave acceleration
+    and keeps gravity pointing down; the angular acceleration a format carries (BNG1) is
+    mapped like the rates. Order in the adapter: decode, map, lever arm, plausibility bounds,
+    gain, limit.
+    """
+
+    source: tuple = ("+x", "+y", "+z", "+roll", "+pitch", "+yaw")
+    gain: tuple = (1.0,) * 6
+    limit: tuple = (None,) * 6
+
+    @property
+    def identity(self) -> bool:
+        """Whether the map changes nothing (then the adapter skips it: bit-identical)."""
+        return (self.source == AxisMap.source and all(g == 1.0 for g in self.gain)
+                and all(lim is None for lim in self.limit))
+
+    def _indices(self) -> tuple[np.ndarray, np.ndarray]:
+        idx = np.array([AXIS_NAMES.index(s[1:]) for s in self.source])
+        sign = np.array([-1.0 if s[0] == "-" else 1.0 for s in self.source])
+        return idx, sign
+
+    def remap(self, f, omega, alpha, g: float = GRAVITY):
+        """The signed map of ``(f, omega, alpha)``; ``alpha`` may be None."""
+        idx, sign = self._indices()
+        rest = np.array([0.0, 0.0, -g])
+        v = np.concatenate([np.asarray(f, dtype=float) - rest, np.asarray(omega, dtype=float)])
+        v = sign * v[idx]
+        if alpha is not None:
+            a = np.concatenate([np.zeros(3), np.asarray(alpha, dtype=float)])
+            alpha = (sign * a[idx])[3:]
+        return v[:3] + rest, v[3:], alpha
+
+    def scale(self, f, omega, g: float = GRAVITY):
+        """Gain, then the clip limit, of ``(f, omega)``."""
+        rest = np.array([0.0, 0.0, -g])
+        v = np.asarray(self.gain) * np.concatenate([np.asarray(f, dtype=float) - rest,
+                                                     np.asarray(omega, dtype=float)])
+        lim = np.array([np.inf if x is None else x for x in self.limit])
+        v = np.clip(v, -lim, lim)
+        return v[:3] + rest, v[3:]
+
+
+# ------------------------------------------------------------------------------------------
 # telemetry adapters
 # ------------------------------------------------------------------------------------------
 
@@ -501,6 +572,9 @@ class TelemetryAdapter:
         :data:`RESYNC_PACKETS` consistent packets, see :meth:`_check_order`).
     g : float
         Gravity [m/s^2].
+    axes : AxisMap, optional
+        Signed axis map, gain and limit per channel (``input.axis_map``, ``axis_gain``,
+        ``axis_limit``); None or the identity: the format's conversion unchanged.
 
     Notes
     -----
@@ -518,8 +592,14 @@ class TelemetryAdapter:
     ordered = True
 
     def __init__(self, lever_arm=(0.0, 0.0, 0.0), max_specific_force: float = 150.0,
-                 max_angular_rate: float = 20.0, stream_restart_gap: float = 1.0, g: float = GRAVITY):
+                 max_angular_rate: float = 20.0, stream_restart_gap: float = 1.0, g: float = GRAVITY,
+                 axes: AxisMap | None = None):
         self.lever_arm = np.asarray(lever_arm, dtype=float).reshape(3)
+        # the identity map is skipped: the samples stay bit-identical to the format's conversion
+        self.axes = None if axes is None or axes.identity else axes
+        self._remap = self.axes is not None and self.axes.source != AxisMap.source
+        self._scale = self.axes is not None and not (
+            all(x == 1.0 for x in self.axes.gain) and all(x is None for x in self.axes.limit))
         self._has_lever = bool(np.any(self.lever_arm != 0.0))
         self.max_f = float(max_specific_force)
         self.max_w = float(max_angular_rate)
@@ -597,6 +677,8 @@ class TelemetryAdapter:
             self._last_omega = None
         f = np.asarray(f, dtype=float)
         omega = np.asarray(omega, dtype=float)
+        if self._remap:   # into motioncue's frame first: the lever arm is given in it
+            f, omega, alpha = self.axes.remap(f, omega, alpha, self.g)
         if self._has_lever:
             if alpha is None:
                 if (self._last_omega is not None and self._last_t is not None
@@ -613,6 +695,8 @@ class TelemetryAdapter:
         self._last_t = t
         self._last_omega = omega
         self._count += 1
+        if self._scale:
+            f, omega = self.axes.scale(f, omega, self.g)
         return Sample(seq=int(key), t=float(t), arrival=float(arrival), f=f, omega=omega)
 
 
