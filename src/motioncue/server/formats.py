@@ -62,15 +62,18 @@ from __future__ import annotations
 
 import math
 import struct
+import zlib
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
 from ..frames import GRAVITY, rotation_matrix
-from .packets import BNG1Adapter, NativeAdapter, OutSimAdapter, PacketDropped, TelemetryAdapter
+from .packets import PacketDropped, TelemetryAdapter
 
 __all__ = ["Field", "TelemetryFormat", "FORMATS", "FORMAT_NAMES", "FormatAdapter",
-           "make_format_adapter", "make_adapter", "encode_fields", "FORZA", "CODEMASTERS", "F1", "F1_2020"]
+           "make_format_adapter", "make_adapter", "encode_fields", "NATIVE", "OUTSIM", "BNG1", "FORZA",
+           "CODEMASTERS", "F1", "F1_2020", "NativeAdapter", "OutSimAdapter", "BNG1Adapter"]
 
 
 @dataclass(frozen=True)
@@ -118,13 +121,16 @@ class TelemetryFormat:
         Fields with ``record=True`` sit at ``base + index * stride + offset``, index < count.
     sequence : str or None
         A u32 field ordering the packets; None: the clock in ms.
-    time : str
-        The sender's clock (scaled to seconds).
+    time : str or None
+        The sender's clock (scaled to seconds); None: the format has no clock (nor a sequence):
+        packets are taken in arrival order, keyed by a receive counter (BNG1).
     acceleration : tuple of 3 str
-        Signed axis map for motioncue's x, y, z (m/s^2, kinematic, vehicle axes); ``"0"``:
-        not in the packet, taken as zero.
+        Signed axis map for motioncue's x, y, z (m/s^2, kinematic); ``"0"``: not in the
+        packet, taken as zero. With ``gravity = False`` it is the specific force itself (native).
     gravity : bool
         Subtract gravity with the attitude: ``f = a - R^T (0, 0, g)``.
+    acceleration_frame : {"vehicle", "world"}
+        Axes of ``acceleration``: the car's, or the world's (then ``f = R^T (a - (0, 0, g))``).
     euler : tuple of 3 str or None
         Signed map for motioncue's (roll, pitch, yaw) [rad].
     forward, right : tuple of 3 str or None
@@ -133,6 +139,26 @@ class TelemetryFormat:
         Which world component (0, 1, 2) of ``forward``/``right`` is vertical, positive up.
     angular_velocity : tuple of 3 str or None
         Signed map for motioncue's roll, pitch, yaw rates [rad/s]; None: from the attitude.
+    angular_velocity_frame : {"vehicle", "world"}
+        Axes of ``angular_velocity`` (world: ``omega = R^T w``).
+    angular_acceleration : tuple of 3 str or None
+        Signed map of the angular acceleration [rad/s^2] for the lever arm; None: the
+        backward difference of the rates.
+    up_vector : tuple of 3 str or None
+        Signed map of the car's up unit vector into motioncue's world axes (z down), compared
+        with the attitude's: disagreements over 0.05 are counted (``up_mismatches``).
+    magic : tuple (field, allowed values) or None
+        Like ``require`` (``bad_magic``), checked first.
+    checksum : str or None
+        A u32 field holding the CRC32 (``zlib.crc32``) of every byte before it (``bad_checksum``).
+    version : tuple (field, allowed values) or None
+        ``bad_version`` otherwise.
+    finite : tuple of str
+        Fields that must be finite even if unused (``non_finite``), checked before any other
+        field is read.
+    sequence_unit : {"packets", "ms"}
+        What a step of ``sequence`` counts: packets (a stream continues for steps up to 1000)
+        or milliseconds of the sender clock (up to ``stream_restart_gap``).
     source : str
         Where the layout comes from (for the docs).
     """
@@ -140,7 +166,7 @@ class TelemetryFormat:
     name: str
     sizes: tuple
     fields: tuple
-    time: str
+    time: str | None
     acceleration: tuple
     byte_order: str = "<"
     require: tuple = ()
@@ -148,11 +174,20 @@ class TelemetryFormat:
     record: tuple | None = None
     sequence: str | None = None
     gravity: bool = True
+    acceleration_frame: str = "vehicle"
     euler: tuple | None = None
     forward: tuple | None = None
     right: tuple | None = None
     up_axis: int = 1
     angular_velocity: tuple | None = None
+    angular_velocity_frame: str = "vehicle"
+    angular_acceleration: tuple | None = None
+    up_vector: tuple | None = None
+    magic: tuple | None = None
+    checksum: str | None = None
+    version: tuple | None = None
+    finite: tuple = ()
+    sequence_unit: str = "packets"
     source: str = ""
     _by_name: dict = field(default_factory=dict, compare=False, repr=False)
 
@@ -161,15 +196,26 @@ class TelemetryFormat:
         if len(set(names)) != len(names):
             raise ValueError(f"{self.name}: duplicate field names")
         self._by_name.update({f.name: f for f in self.fields})
-        maps = [self.acceleration, self.euler, self.forward, self.right, self.angular_velocity]
+        maps = [self.acceleration, self.euler, self.forward, self.right, self.angular_velocity,
+                self.angular_acceleration, self.up_vector]
         used = [s[1:] if s[:1] in "+-" else s for m in maps if m for s in m if s != "0"]
-        used += [self.time] + ([self.sequence] if self.sequence else []) + [r for r, _ in self.require]
+        used += ([self.time] if self.time else []) + ([self.sequence] if self.sequence else [])
+        used += [r for r, _ in self.require] + [c[0] for c in (self.magic, self.version) if c]
         used += ([self.active] if self.active else []) + ([self.record[0]] if self.record else [])
+        used += ([self.checksum] if self.checksum else []) + list(self.finite)
         missing = [u for u in used if u not in self._by_name]
         if missing:
             raise ValueError(f"{self.name}: unknown fields {missing}")
-        if (self.euler is None) == (self.forward is None or self.right is None):
+        vectors = self.forward is not None and self.right is not None
+        if self.euler is not None and vectors:
             raise ValueError(f"{self.name}: give either euler or forward + right")
+        if self.euler is None and not vectors and (self.gravity or self.acceleration_frame == "world"
+                                                   or self.angular_velocity_frame == "world"):
+            raise ValueError(f"{self.name}: gravity and world axes need an attitude (euler or vectors)")
+        if self.angular_velocity is None and not vectors:
+            raise ValueError(f"{self.name}: rates from the attitude need the forward + right vectors")
+        if self.time is None and self.sequence is not None:
+            raise ValueError(f"{self.name}: a sequence without a clock")
 
     def field(self, name: str) -> Field:
         return self._by_name[name]
@@ -184,8 +230,13 @@ class TelemetryFormat:
 
     def read(self, data: bytes, name: str, index: int | None = None) -> float:
         f = self._by_name[name]
-        raw = struct.unpack_from(self.byte_order + f.code, data, self.offset(f, data, index))[0]
+        raw = _struct(self.byte_order + f.code).unpack_from(data, self.offset(f, data, index))[0]
         return raw * f.scale if f.scale != 1.0 else raw
+
+
+@lru_cache(maxsize=None)
+def _struct(code: str) -> struct.Struct:
+    return struct.Struct(code)
 
 
 def _signed(fmt: TelemetryFormat, data: bytes, spec, index=None) -> np.ndarray:
@@ -217,7 +268,7 @@ def encode_fields(fmt: TelemetryFormat, values: dict, size: int | None = None, i
     for name, v in vals.items():
         f = fmt.field(name)
         raw = v / f.scale if f.scale != 1.0 else v
-        if f.code not in "fd":
+        if f.code in "bBhHiIlLqQ":
             raw = int(round(raw))
         struct.pack_into(fmt.byte_order + f.code, buf, fmt.offset(f, None, index if f.record else None), raw)
     return bytes(buf)
@@ -237,16 +288,34 @@ class FormatAdapter(TelemetryAdapter):
 
     Conversion (``a`` the signed-mapped acceleration, ``R`` the attitude)::
 
-        f     = a - R^T (0, 0, g)              (gravity = True)
-        omega = signed map of the rates,  or  vee(log(E_prev^T E)) / (t - t_prev)
+        f     = a - R^T (0, 0, g)              (gravity, vehicle axes)
+        f     = R^T (a - (0, 0, g))            (gravity, world axes)
+        f     = a                              (no gravity: already the specific force)
+        omega = signed map of the rates (R^T of it in world axes),
+                or  vee(log(E_prev^T E)) / (t - t_prev)
 
     With ``vectors``, only the tilt is needed: the components of "down" along the car's
     forward, right and down axes are ``(-fwd_up, -right_up, sqrt(1 - fwd_up^2 - right_up^2))``.
+
+    Parameters
+    ----------
+    fmt : TelemetryFormat
+    acceleration_frame, angular_velocity_frame : {"vehicle", "world"}, optional
+        Override the description's (``input.bng1_acceleration_frame``,
+        ``input.outsim_angular_velocity_frame``).
+    *args, **kwargs
+        As for :class:`~motioncue.server.packets.TelemetryAdapter`.
     """
 
-    def __init__(self, fmt: TelemetryFormat, *args, **kwargs):
+    def __init__(self, fmt: TelemetryFormat, *args, acceleration_frame: str | None = None,
+                 angular_velocity_frame: str | None = None, **kwargs):
         self.fmt = fmt
         self.name = fmt.name
+        self.ordered = fmt.time is not None
+        self.acceleration_frame = acceleration_frame or fmt.acceleration_frame
+        self.angular_velocity_frame = angular_velocity_frame or fmt.angular_velocity_frame
+        #: packets whose up vector disagrees with their attitude (formats with an up vector)
+        self.up_mismatches = 0 if fmt.up_vector is not None else None
         super().__init__(*args, **kwargs)
 
     def reset(self) -> None:
@@ -254,6 +323,12 @@ class FormatAdapter(TelemetryAdapter):
         self._prev_axes: np.ndarray | None = None
         self._prev_time: float | None = None
         self._pending = None
+
+    def _key_step_max(self) -> int:
+        if self.fmt.sequence_unit == "ms":
+            # the key is the sender clock [ms]: the clock rule alone decides
+            return max(1, int(self.restart_gap * 1e3))
+        return super()._key_step_max()
 
     def _axes(self, data: bytes, index) -> np.ndarray:
         fwd = _signed(self.fmt, data, self.fmt.forward, index)
@@ -269,13 +344,28 @@ class FormatAdapter(TelemetryAdapter):
             down = -down
         return np.column_stack([fwd, right, down])
 
-    def _parse(self, data: bytes):
+    def _check_frame(self, data: bytes) -> None:
+        """Size, magic, checksum, version and the fields that must be finite."""
         fmt = self.fmt
         if len(data) not in fmt.sizes:
             raise PacketDropped("wrong_size", f"{len(data)} bytes, expected {' or '.join(map(str, fmt.sizes))}")
+        if fmt.magic is not None and fmt.read(data, fmt.magic[0]) not in fmt.magic[1]:
+            raise PacketDropped("bad_magic")
         for name, allowed in fmt.require:
             if fmt.read(data, name) not in allowed:
                 raise PacketDropped("bad_magic", f"{name} = {fmt.read(data, name)}, not a motion packet")
+        if fmt.checksum is not None:
+            off = fmt.field(fmt.checksum).offset
+            if fmt.read(data, fmt.checksum) != zlib.crc32(data[:off]) & 0xFFFFFFFF:
+                raise PacketDropped("bad_checksum")
+        if fmt.version is not None and fmt.read(data, fmt.version[0]) not in fmt.version[1]:
+            raise PacketDropped("bad_version", f"version {fmt.read(data, fmt.version[0])}")
+        if fmt.finite and not all(math.isfinite(fmt.read(data, n)) for n in fmt.finite):
+            raise PacketDropped("non_finite")
+
+    def _parse(self, data: bytes):
+        fmt = self.fmt
+        self._check_frame(data)
         if fmt.active is not None and fmt.read(data, fmt.active) == 0:
             raise PacketDropped("out_of_range", f"{fmt.active} = 0 (no motion: menus or paused)")
         index = None
@@ -283,26 +373,41 @@ class FormatAdapter(TelemetryAdapter):
             index = int(fmt.read(data, fmt.record[0]))
             if not 0 <= index < fmt.record[3]:
                 raise PacketDropped("out_of_range", f"{fmt.record[0]} = {index}")
-        t = float(fmt.read(data, fmt.time))
+        t = float(fmt.read(data, fmt.time)) if fmt.time is not None else float("nan")
         a = _signed(fmt, data, fmt.acceleration, index)
-        if not (math.isfinite(t) and np.all(np.isfinite(a))):
+        if not ((fmt.time is None or math.isfinite(t)) and np.all(np.isfinite(a))):
             raise PacketDropped("non_finite")
-        axes = None
+        axes = R = None
         if fmt.euler is not None:
             angles = _signed(fmt, data, fmt.euler, index)
             if not np.all(np.isfinite(angles)):
                 raise PacketDropped("non_finite")
             if np.max(np.abs(angles)) > 1e3:
                 raise PacketDropped("out_of_range", "attitude")
-            down = rotation_matrix(angles).T @ np.array([0.0, 0.0, 1.0])
-        else:
+            R = rotation_matrix(angles)
+            down = R.T @ np.array([0.0, 0.0, 1.0])
+        elif fmt.forward is not None:
             axes = self._axes(data, index)
             if not np.all(np.isfinite(axes)):
                 raise PacketDropped("non_finite")
             down = -axes[fmt.up_axis, :]    # world "down" in body components
-        f = a - self.g * down if fmt.gravity else a
+        if not fmt.gravity:
+            f = a
+        elif self.acceleration_frame == "world":
+            f = R.T @ (a - np.array([0.0, 0.0, self.g]))
+        else:
+            f = a - self.g * down
+        if fmt.up_vector is not None:
+            up = _signed(fmt, data, fmt.up_vector, index)
+            if np.max(np.abs(R @ np.array([0.0, 0.0, -1.0]) - up)) > 0.05:
+                self.up_mismatches += 1
+        alpha = None
+        if fmt.angular_acceleration is not None:
+            alpha = _signed(fmt, data, fmt.angular_acceleration, index)
         if fmt.angular_velocity is not None:
             omega = _signed(fmt, data, fmt.angular_velocity, index)
+            if self.angular_velocity_frame == "world":
+                omega = R.T @ omega
         else:
             omega = np.zeros(3)
             prev_t = self._prev_time
@@ -310,8 +415,13 @@ class FormatAdapter(TelemetryAdapter):
                     and 0.0 < t - prev_t <= self.restart_gap):
                 omega = _vee_log(self._prev_axes.T @ axes) / (t - prev_t)
         self._pending = (axes, t)
-        key = int(fmt.read(data, fmt.sequence)) if fmt.sequence else int(round(t * 1000.0))
-        return key & 0xFFFFFFFF, t, f, omega, None
+        if fmt.time is None:
+            key = self._count          # no clock, no sequence: a receive counter
+        elif fmt.sequence:
+            key = int(fmt.read(data, fmt.sequence))
+        else:
+            key = int(round(t * 1000.0))
+        return key & 0xFFFFFFFF, t, f, omega, alpha
 
     def decode(self, data: bytes, arrival: float):
         self._pending = None
@@ -321,6 +431,66 @@ class FormatAdapter(TelemetryAdapter):
         if self._pending is not None:
             self._prev_axes, self._prev_time = self._pending
         return sample
+
+
+# ------------------------------------------------------------------ motioncue native (MCTI)
+#: motioncue's native telemetry (96 B): the eye-point specific force and angular velocity in
+#: motioncue's vehicle frame, float64, with a CRC32 (layout in docs/server.md).
+NATIVE = TelemetryFormat(
+    name="native", sizes=(96,),
+    fields=(Field("magic", 0, "4s"), Field("version", 4, "H"), Field("flags", 6, "H"), Field("seq", 8, "I"),
+            Field("t", 12, "d"), Field("f_x", 20, "d"), Field("f_y", 28, "d"), Field("f_z", 36, "d"),
+            Field("omega_x", 44, "d"), Field("omega_y", 52, "d"), Field("omega_z", 60, "d"),
+            Field("roll", 68, "d"), Field("pitch", 76, "d"), Field("yaw", 84, "d"), Field("crc", 92, "I")),
+    magic=("magic", (b"MCTI",)), checksum="crc", version=("version", (1,)),
+    # the attitude is informational, but a NaN there is a corrupt or hostile packet
+    finite=("t", "roll", "pitch", "yaw"),
+    time="t", sequence="seq", gravity=False,
+    acceleration=("+f_x", "+f_y", "+f_z"), angular_velocity=("+omega_x", "+omega_y", "+omega_z"),
+    source="motioncue (docs/server.md, Native telemetry)",
+)
+
+# ------------------------------------------------------------------------ Live for Speed OutSim
+#: Live for Speed OutSim v1 (64 B, 68 with the OutSim ID). LFS axes X right, Y forward, Z up;
+#: attitude Rz(Heading) Rx(Pitch) Ry(Roll), i.e. motioncue roll = Roll, pitch = Pitch,
+#: yaw = -Heading; acceleration and (by default) angular velocity in world axes.
+OUTSIM = TelemetryFormat(
+    name="outsim", sizes=(64, 68),
+    fields=(Field("Time", 0, "I", 1e-3), Field("TimeRaw", 0, "I"),
+            Field("AngVelX", 4, "f"), Field("AngVelY", 8, "f"), Field("AngVelZ", 12, "f"),
+            Field("Heading", 16, "f"), Field("Pitch", 20, "f"), Field("Roll", 24, "f"),
+            Field("AccelX", 28, "f"), Field("AccelY", 32, "f"), Field("AccelZ", 36, "f"),
+            Field("VelX", 40, "f"), Field("VelY", 44, "f"), Field("VelZ", 48, "f"),
+            Field("PosX", 52, "i"), Field("PosY", 56, "i"), Field("PosZ", 60, "i")),
+    finite=("AngVelX", "AngVelY", "AngVelZ", "Heading", "Pitch", "Roll", "AccelX", "AccelY", "AccelZ",
+            "VelX", "VelY", "VelZ"),
+    time="Time", sequence="TimeRaw", sequence_unit="ms",
+    # LFS (X right, Y forward, Z up) -> motioncue (x forward, y right, z down)
+    acceleration=("+AccelY", "+AccelX", "-AccelZ"), acceleration_frame="world",
+    euler=("+Roll", "+Pitch", "-Heading"),
+    angular_velocity=("+AngVelY", "+AngVelX", "-AngVelZ"), angular_velocity_frame="world",
+    source="Live for Speed, InSim.txt OutSimPack (docs/server.md, OutSim)",
+)
+
+# -------------------------------------------------------------------- BeamNG.drive motionSim
+_BNG1_NAMES = ("posX", "posY", "posZ", "velX", "velY", "velZ", "accX", "accY", "accZ", "upX", "upY", "upZ",
+               "rollPos", "pitchPos", "yawPos", "rollRate", "pitchRate", "yawRate", "rollAcc", "pitchAcc",
+               "yawAcc")
+
+#: BeamNG.drive motionSim "BNG1" (88 B, ``'<4s21f'``): vehicle axes x right, y forward, z up
+#: (acceleration without gravity); angles and body rates with the LFS senses (assumed, see
+#: docs/server.md), no clock: arrival order.
+BNG1 = TelemetryFormat(
+    name="bng1", sizes=(88,),
+    fields=(Field("magic", 0, "4s"),) + tuple(Field(n, 4 + 4 * i, "f") for i, n in enumerate(_BNG1_NAMES)),
+    magic=("magic", (b"BNG1",)), finite=_BNG1_NAMES, time=None,
+    acceleration=("+accY", "+accX", "-accZ"),
+    euler=("+rollPos", "+pitchPos", "-yawPos"),
+    angular_velocity=("+rollRate", "+pitchRate", "-yawRate"),
+    angular_acceleration=("+rollAcc", "+pitchAcc", "-yawAcc"),
+    up_vector=("+upY", "+upX", "-upZ"),
+    source="BeamNG, MotionSim UDP protocol (documentation.beamng.com/modding/protocols)",
+)
 
 
 # ----------------------------------------------------------------------------------- Forza
@@ -403,10 +573,10 @@ F1_2020 = TelemetryFormat(
     source="Codemasters, F1 2020 UDP Specification (motion packet; unchanged in F1 2021 and F1 22)",
 )
 
-#: The built-in game formats by ``input.format`` name.
-FORMATS = {fmt.name: fmt for fmt in (FORZA, CODEMASTERS, F1, F1_2020)}
-#: Their names (the ``input.format`` values this module adds).
-FORMAT_NAMES = tuple(FORMATS)
+#: Every built-in telemetry format by ``input.format`` name.
+FORMATS = {fmt.name: fmt for fmt in (NATIVE, OUTSIM, BNG1, FORZA, CODEMASTERS, F1, F1_2020)}
+#: The game formats added to native, OutSim and BNG1 (the ``input.format`` values beyond those).
+FORMAT_NAMES = tuple(n for n in FORMATS if n not in ("native", "outsim", "bng1"))
 
 
 def make_format_adapter(name: str, **kwargs) -> FormatAdapter:
@@ -416,14 +586,38 @@ def make_format_adapter(name: str, **kwargs) -> FormatAdapter:
 
 
 def make_adapter(config) -> TelemetryAdapter:
-    """The telemetry adapter (hand-written or described as data) for an :class:`~motioncue.server.config.InputConfig`."""
+    """The telemetry adapter of an :class:`~motioncue.server.config.InputConfig`, built from
+    its format's description."""
     kw = dict(lever_arm=config.lever_arm, max_specific_force=config.max_specific_force,
               max_angular_rate=config.max_angular_rate, stream_restart_gap=config.stream_restart_gap,
               axes=config.axes() if hasattr(config, "axes") else None)
-    if config.format == "native":
-        return NativeAdapter(**kw)
     if config.format == "outsim":
-        return OutSimAdapter(angular_velocity_frame=config.outsim_angular_velocity_frame, **kw)
-    if config.format in FORMATS:  # game formats described as data
-        return make_format_adapter(config.format, **kw)
-    return BNG1Adapter(acceleration_frame=config.bng1_acceleration_frame, **kw)
+        kw["angular_velocity_frame"] = config.outsim_angular_velocity_frame
+    elif config.format == "bng1":
+        kw["acceleration_frame"] = config.bng1_acceleration_frame
+    return make_format_adapter(config.format, **kw)
+
+
+# the adapters of the three first formats, by their old names (same constructor arguments)
+class NativeAdapter(FormatAdapter):
+    """motioncue's native format (:data:`NATIVE`): already at the eye point in the vehicle
+    frame, float64; the lever arm (default zero) moves it further if needed."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(NATIVE, *args, **kwargs)
+
+
+class OutSimAdapter(FormatAdapter):
+    """Live for Speed OutSim v1 (:data:`OUTSIM`); ``angular_velocity_frame`` "world" (default)
+    or "vehicle" for the axes of AngVel."""
+
+    def __init__(self, *args, angular_velocity_frame: str = "world", **kwargs):
+        super().__init__(OUTSIM, *args, angular_velocity_frame=angular_velocity_frame, **kwargs)
+
+
+class BNG1Adapter(FormatAdapter):
+    """BeamNG.drive motionSim (:data:`BNG1`); ``acceleration_frame`` "vehicle" (default) or
+    "world"; :attr:`up_mismatches` counts packets whose up vector disagrees with the attitude."""
+
+    def __init__(self, *args, acceleration_frame: str = "vehicle", **kwargs):
+        super().__init__(BNG1, *args, acceleration_frame=acceleration_frame, **kwargs)

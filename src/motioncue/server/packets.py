@@ -16,7 +16,10 @@ Byte layouts, axis conventions and every conversion step are documented in
 
 Each telemetry adapter turns one datagram into a :class:`Sample` (eye-point specific force and
 angular velocity, vehicle frame x forward / y right / z down) or raises :class:`PacketDropped`
-with the reason it was dropped. The ``encode_*`` functions build packets (tests, senders,
+with the reason it was dropped. :class:`TelemetryAdapter` holds what every format shares
+(ordering and re-sync, lever arm, plausibility, the axis map); the formats themselves,
+native, OutSim and BNG1 included, are data descriptions in :mod:`motioncue.server.formats`
+(``NativeAdapter``, ``OutSimAdapter`` and ``BNG1Adapter`` are importable from here too). The ``encode_*`` functions build packets (tests, senders,
 benchmarks); the ``*_from_motion`` helpers go the other way, from vehicle motion to packet
 fields, so a scenario can be played in any format.
 """
@@ -135,17 +138,6 @@ def _crc(data: bytes) -> int:
 #: Maps a vector in LFS/BeamNG axes (X right, Y forward, Z up) to motioncue axes (x forward,
 #: y right, z down). A proper rotation (det +1), its own inverse.
 LFS_TO_MC = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-
-
-def _lfs_angles_to_mc(heading: float, pitch: float, roll: float) -> np.ndarray:
-    """Motioncue Z-Y-X ``(roll, pitch, yaw)`` of an LFS attitude.
-
-    With ``M = LFS_TO_MC``, ``R_mc = M R_lfs M^T``; LFS's ``R = Rz(heading) Rx(pitch) Ry(roll)``
-    (heading about up, anticlockwise from above; pitch about right; roll about forward)
-    becomes ``Rz_mc(-heading) Ry_mc(pitch) Rx_mc(roll)``: roll and pitch keep their values and
-    yaw is minus the heading (z points down in motioncue).
-    """
-    return np.array([roll, pitch, -heading])
 
 
 # ------------------------------------------------------------------------------------------
@@ -700,124 +692,11 @@ class TelemetryAdapter:
         return Sample(seq=int(key), t=float(t), arrival=float(arrival), f=f, omega=omega)
 
 
-class NativeAdapter(TelemetryAdapter):
-    """motioncue's native format: already at the eye point in the vehicle frame, float64.
+def __getattr__(name: str):
+    # the adapters of native, OutSim and BNG1 are built from their data descriptions in
+    # .formats (which imports this module); their old names stay importable from here
+    if name in ("NativeAdapter", "OutSimAdapter", "BNG1Adapter"):
+        from . import formats
 
-    The lever arm (default zero) moves it further if the sender's point is not the eye.
-    """
-
-    name = "native"
-
-    def _parse(self, data: bytes):
-        if len(data) != NATIVE_SIZE:
-            raise PacketDropped("wrong_size", f"{len(data)} bytes, expected {NATIVE_SIZE}")
-        if data[:4] != NATIVE_MAGIC:
-            raise PacketDropped("bad_magic")
-        body = data[:-4]
-        if struct.unpack("<I", data[-4:])[0] != _crc(body):
-            raise PacketDropped("bad_checksum")
-        magic, version, flags, seq, t, *vals = _NATIVE.unpack(body)
-        if version != NATIVE_VERSION:
-            raise PacketDropped("bad_version", f"version {version}")
-        # every field must be finite, the attitude too when its flag is clear (it is then
-        # unused, but a NaN there is a corrupt or hostile packet, as anywhere else)
-        if not math.isfinite(t) or not _finite(vals[6:9]):
-            raise PacketDropped("non_finite")
-        return seq, t, vals[0:3], vals[3:6], None
-
-
-class OutSimAdapter(TelemetryAdapter):
-    """Live for Speed OutSim v1 (64 bytes, or 68 with the OutSim ID).
-
-    Conversion (``M`` = :data:`LFS_TO_MC`, ``R`` the motioncue attitude from heading, pitch,
-    roll; see :func:`_lfs_angles_to_mc`)::
-
-        f_ref   = R^T (M accel - g_vec),   g_vec = (0, 0, +g)   (z down)
-        omega   = R^T M ang_vel            (ang_vel in world axes; or M ang_vel in vehicle axes)
-
-    The packet's time [ms] orders packets and differentiates the angular velocity for the
-    lever arm.
-    """
-
-    name = "outsim"
-
-    def __init__(self, *args, angular_velocity_frame: str = "world", **kwargs):
-        self.angular_velocity_frame = angular_velocity_frame
-        super().__init__(*args, **kwargs)
-
-    def _key_step_max(self) -> int:
-        # the key is the sender clock [ms]: the clock rule alone decides
-        return max(1, int(self.restart_gap * 1e3))
-
-    def _parse(self, data: bytes):
-        if len(data) not in (OUTSIM_SIZE, OUTSIM_SIZE_ID):
-            raise PacketDropped("wrong_size", f"{len(data)} bytes, expected 64 or 68")
-        time_ms, wx, wy, wz, heading, pitch, roll, ax, ay, az, *rest = _OUTSIM.unpack(data[:OUTSIM_SIZE])
-        if not _finite((wx, wy, wz, heading, pitch, roll, ax, ay, az, *rest[:3])):
-            raise PacketDropped("non_finite")
-        if max(abs(heading), abs(pitch), abs(roll)) > 1e3:
-            raise PacketDropped("out_of_range", "attitude")
-        angles = _lfs_angles_to_mc(heading, pitch, roll)
-        R = rotation_matrix(angles)
-        M = LFS_TO_MC
-        a_world = M @ np.array([ax, ay, az])
-        f = R.T @ (a_world - np.array([0.0, 0.0, self.g]))
-        w = M @ np.array([wx, wy, wz])
-        if self.angular_velocity_frame == "world":
-            w = R.T @ w
-        return time_ms, time_ms * 1e-3, f, w, None
-
-
-class BNG1Adapter(TelemetryAdapter):
-    """BeamNG.drive motionSim ("BNG1", 88 bytes, ``'<4s21f'``).
-
-    Axes as documented in ``docs/server.md``: world X/Y horizontal and Z up; vehicle axes
-    x right, y forward, z up (``M`` = :data:`LFS_TO_MC` maps them to motioncue's); angles
-    ``(rollPos, pitchPos, yawPos)`` with the LFS senses (roll right side down, pitch nose up,
-    yaw anticlockwise from above) composed as ``Rz(yaw) Rx(pitch) Ry(roll)``; rates and
-    accelerations are body rates about the forward, right and up axes. The acceleration
-    excludes gravity::
-
-        f_ref = M a_vehicle + R^T (0, 0, -g)      (a_vehicle = R_bng^T a_world if world-frame)
-        omega = (rollRate, pitchRate, -yawRate),  alpha = (rollAcc, pitchAcc, -yawAcc)
-
-    BNG1 has no time stamp or sequence number: packets are taken in arrival order (no
-    duplicate or order check) and the packet's angular acceleration feeds the lever arm.
-    The up vector is compared with the attitude; :attr:`up_mismatches` counts packets where
-    they disagree by more than 0.05 (a sign-convention check for a new installation).
-    """
-
-    name = "bng1"
-    ordered = False
-
-    def __init__(self, *args, acceleration_frame: str = "vehicle", **kwargs):
-        self.acceleration_frame = acceleration_frame
-        self.up_mismatches = 0
-        super().__init__(*args, **kwargs)
-
-    def _parse(self, data: bytes):
-        if len(data) != BNG1_SIZE:
-            raise PacketDropped("wrong_size", f"{len(data)} bytes, expected {BNG1_SIZE}")
-        magic, *v = _BNG1.unpack(data)
-        if magic != BNG1_MAGIC:
-            raise PacketDropped("bad_magic")
-        if not _finite(v):
-            raise PacketDropped("non_finite")
-        acc, up = np.array(v[6:9]), np.array(v[9:12])
-        roll, pitch, yaw = v[12:15]
-        if max(abs(roll), abs(pitch), abs(yaw)) > 1e3:
-            raise PacketDropped("out_of_range", "attitude")
-        rates, accels = v[15:18], v[18:21]
-        M = LFS_TO_MC
-        angles = np.array([roll, pitch, -yaw])
-        R = rotation_matrix(angles)
-        a_mc = M @ acc
-        if self.acceleration_frame == "world":
-            a_mc = R.T @ a_mc
-        f = a_mc - R.T @ np.array([0.0, 0.0, self.g])
-        up_expected = M @ (R @ np.array([0.0, 0.0, -1.0]))
-        if np.max(np.abs(up_expected - up)) > 0.05:
-            self.up_mismatches += 1
-        omega = np.array([rates[0], rates[1], -rates[2]])
-        alpha = np.array([accels[0], accels[1], -accels[2]])
-        return self._count, float("nan"), f, omega, alpha
+        return getattr(formats, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

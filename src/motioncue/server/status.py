@@ -172,7 +172,7 @@ class ServerStatus:
             out["counters"] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in c.items()}
             out["counters"]["dropped_total"] = int(sum(c["dropped"].values()))
             out["counters"]["stream_restarts"] = pipeline.adapter.stream_restarts
-            if hasattr(pipeline.adapter, "up_mismatches"):
+            if getattr(pipeline.adapter, "up_mismatches", None) is not None:
                 out["counters"]["bng1_up_mismatches"] = pipeline.adapter.up_mismatches
             last = pipeline.last_arrival
             out["input_age_s"] = None if last is None else now - last
