@@ -110,96 +110,6 @@ def _vec3(name: str, value: Any, unit: str, source: str | None) -> tuple[float, 
                  for i, v in enumerate(value))
 
 
-#: Other names of the telemetry channels in ``input.axis_*`` (the plots' names).
-_AXIS_ALIASES = {"f_x": "x", "f_y": "y", "f_z": "z", "omega_x": "roll", "omega_y": "pitch", "omega_z": "yaw"}
-_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
-#: The largest per-axis gain accepted [-].
-MAX_AXIS_GAIN = 10.0
-
-
-def _axis_name(name: str, value: Any, text: Any, source: str | None) -> str:
-    key = str(text).strip().lower()
-    key = _AXIS_ALIASES.get(key, key)
-    if key not in _AXES:
-        raise ConfigError(name, value, f"channels named {', '.join(_AXES)} (or f_x .. omega_z), "
-                          f"not {text!r}", source)
-    return key
-
-
-def _axis_items(name: str, value: Any, source: str | None) -> list[tuple[str, Any]]:
-    """``(channel, value)`` pairs of ``"x=a, yaw=b"``, a table or a list of six."""
-    if isinstance(value, str):
-        items = []
-        for part in (p for p in value.split(",") if p.strip()):
-            key, sep, v = part.partition("=")
-            if not sep:
-                raise ConfigError(name, value, "comma-separated CHANNEL=VALUE items, e.g. 'x=-y,y=x'", source)
-            items.append((key, v.strip()))
-    elif isinstance(value, dict):
-        items = list(value.items())
-    elif isinstance(value, (list, tuple)) and len(value) == 6:
-        items = list(zip(_AXES, value))
-    else:
-        raise ConfigError(name, value, "a table or 'CHANNEL=VALUE,...' over x, y, z, roll, pitch, yaw, "
-                          "or a list of six", source)
-    out, seen = [], set()
-    for key, v in items:
-        axis = _axis_name(name, value, key, source)
-        if axis in seen:
-            raise ConfigError(name, value, f"each channel once ({axis} is given twice)", source)
-        seen.add(axis)
-        out.append((axis, v))
-    return out
-
-
-def _axis_map(name: str, value: Any, source: str | None) -> tuple[str, ...]:
-    """The signed source of each channel, e.g. ``('+x', '-y', ...)``; forces from forces,
-    rates from rates, every source once."""
-    mapping = {a: "+" + a for a in _AXES}
-    for axis, v in _axis_items(name, value, source):
-        text = str(v).strip().lower()
-        sign = "-" if text.startswith("-") else "+"
-        src = _axis_name(name, value, text.lstrip("+-").strip(), source)
-        if (_AXES.index(src) < 3) != (_AXES.index(axis) < 3):
-            raise ConfigError(name, value, f"forces mapped from forces and rates from rates "
-                              f"({axis} = {text})", source)
-        mapping[axis] = sign + src
-    used = [m[1:] for m in mapping.values()]
-    for src in _AXES:
-        if used.count(src) > 1:
-            raise ConfigError(name, value, f"a permutation: every channel the source of one channel "
-                              f"({src} is used {used.count(src)} times; map the others too)", source)
-    return tuple(mapping[a] for a in _AXES)
-
-
-def _axis_gain(name: str, value: Any, source: str | None) -> tuple[float, ...]:
-    gains = dict.fromkeys(_AXES, 1.0)
-    for axis, v in _axis_items(name, value, source):
-        g = finite_float(f"{name}.{axis}", v, source=source)
-        if not 0.0 <= g <= MAX_AXIS_GAIN:
-            raise ConfigError(f"{name}.{axis}", v, f"a gain in [0, {MAX_AXIS_GAIN:g}] [-]", source)
-        gains[axis] = g
-    return tuple(gains[a] for a in _AXES)
-
-
-def _axis_limit(name: str, value: Any, source: str | None) -> tuple[float | None, ...]:
-    limits: dict[str, float | None] = dict.fromkeys(_AXES)
-    for axis, v in _axis_items(name, value, source):
-        if v is None or (isinstance(v, str) and v.strip().lower() in ("none", "inf", "")):
-            continue
-        unit = "m/s^2" if _AXES.index(axis) < 3 else "rad/s"
-        try:
-            lim = float(v) if not isinstance(v, bool) else float("nan")
-        except (TypeError, ValueError):
-            lim = float("nan")
-        if lim == float("inf"):
-            continue
-        if not (lim > 0.0 and lim < float("inf")):
-            raise ConfigError(f"{name}.{axis}", v, f"a limit > 0 [{unit}], or none", source)
-        limits[axis] = lim
-    return tuple(limits[a] for a in _AXES)
-
-
 def _optional_str(name: str, value: Any, expected: str, source: str | None) -> str | None:
     if value is not None and (not isinstance(value, str) or not value.strip()):
         raise ConfigError(name, value, expected, source)
@@ -293,13 +203,15 @@ class InputConfig:
         from .sources import parse_allow_from
 
         parse_allow_from("input.allow_from", self.allow_from, source)
-        _set(self, "axis_map", _axis_map("input.axis_map", self.axis_map, source))
-        _set(self, "axis_gain", _axis_gain("input.axis_gain", self.axis_gain, source))
-        _set(self, "axis_limit", _axis_limit("input.axis_limit", self.axis_limit, source))
+        from .axes import parse_axis_gain, parse_axis_limit, parse_axis_map
+
+        _set(self, "axis_map", parse_axis_map("input.axis_map", self.axis_map, source))
+        _set(self, "axis_gain", parse_axis_gain("input.axis_gain", self.axis_gain, source))
+        _set(self, "axis_limit", parse_axis_limit("input.axis_limit", self.axis_limit, source))
 
     def axes(self):
         """The :class:`~motioncue.server.packets.AxisMap` of ``axis_map``, ``axis_gain``, ``axis_limit``."""
-        from .packets import AxisMap
+        from .axes import AxisMap
 
         return AxisMap(source=self.axis_map, gain=self.axis_gain, limit=self.axis_limit)
 

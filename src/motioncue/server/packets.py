@@ -40,6 +40,7 @@ from typing import Iterable
 import numpy as np
 
 from ..frames import GRAVITY, cross, rotation_matrix
+from .axes import AXIS_NAMES, AxisMap
 
 __all__ = [
     "DROP_REASONS",
@@ -470,75 +471,6 @@ def parse_control(data: bytes, key: str | bytes | None = None) -> ControlPacket:
 def decode_control(data: bytes, key: str | bytes | None = None) -> Control:
     """The command of a control packet (:func:`parse_control`, no replay check)."""
     return parse_control(data, key).command
-
-
-# ------------------------------------------------------------------------------------------
-# the signed axis map, per-axis gain and limit of the telemetry
-# ------------------------------------------------------------------------------------------
-
-#: The six telemetry channels: specific force along x, y, z and angular rate about x (roll),
-#: y (pitch), z (yaw), motioncue's vehicle frame (x forward, y right, z down).
-AXIS_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
-
-
-@dataclass(frozen=True)
-class AxisMap:
-    """A signed axis map, then a gain and a clip limit per channel (``input.axis_*``).
-
-    Attributes
-    ----------
-    source : tuple of 6 str
-        For each channel of :data:`AXIS_NAMES`, the signed channel of the converted telemetry
-        it takes: ``"+x"``, ``"-y"``, ... (forces from forces, rates from rates).
-    gain : tuple of 6 float
-        Multiplies each channel after the map and the lever arm [-] (the specific force's
-        deviation from rest, ``f - (0, 0, -g)``, so a gain never scales gravity).
-    limit : tuple of 6 (float or None)
-        Clips each channel's magnitude after the gain (force deviation from rest [m/s^2],
-        rate [rad/s]); None: no clip.
-
-    Notes
-    -----
-    The map acts on the deviation from rest, so flipping ``z`` flips the heave acceleration
-    and keeps gravity pointing down; the angular acceleration a format carries (BNG1) is
-    mapped like the rates. Order in the adapter: decode, map, lever arm, plausibility bounds,
-    gain, limit.
-    """
-
-    source: tuple = ("+x", "+y", "+z", "+roll", "+pitch", "+yaw")
-    gain: tuple = (1.0,) * 6
-    limit: tuple = (None,) * 6
-
-    @property
-    def identity(self) -> bool:
-        """Whether the map changes nothing (then the adapter skips it: bit-identical)."""
-        return (self.source == AxisMap.source and all(g == 1.0 for g in self.gain)
-                and all(lim is None for lim in self.limit))
-
-    def _indices(self) -> tuple[np.ndarray, np.ndarray]:
-        idx = np.array([AXIS_NAMES.index(s[1:]) for s in self.source])
-        sign = np.array([-1.0 if s[0] == "-" else 1.0 for s in self.source])
-        return idx, sign
-
-    def remap(self, f, omega, alpha, g: float = GRAVITY):
-        """The signed map of ``(f, omega, alpha)``; ``alpha`` may be None."""
-        idx, sign = self._indices()
-        rest = np.array([0.0, 0.0, -g])
-        v = np.concatenate([np.asarray(f, dtype=float) - rest, np.asarray(omega, dtype=float)])
-        v = sign * v[idx]
-        if alpha is not None:
-            a = np.concatenate([np.zeros(3), np.asarray(alpha, dtype=float)])
-            alpha = (sign * a[idx])[3:]
-        return v[:3] + rest, v[3:], alpha
-
-    def scale(self, f, omega, g: float = GRAVITY):
-        """Gain, then the clip limit, of ``(f, omega)``."""
-        rest = np.array([0.0, 0.0, -g])
-        v = np.asarray(self.gain) * np.concatenate([np.asarray(f, dtype=float) - rest,
-                                                     np.asarray(omega, dtype=float)])
-        lim = np.array([np.inf if x is None else x for x in self.limit])
-        v = np.clip(v, -lim, lim)
-        return v[:3] + rest, v[3:]
 
 
 # ------------------------------------------------------------------------------------------
