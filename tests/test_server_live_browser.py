@@ -248,3 +248,78 @@ def test_live_page_shows_moving_actuators_and_its_estop_reaches_the_server(drive
                  == "estop:202", 5.0)
     assert _wait(lambda: tools.evaluate("document.getElementById('phase').dataset.value").startswith("estop")
                  or tools.evaluate("document.getElementById('phase').dataset.value") == "parked", 5.0)
+
+
+ATTACK = """<!doctype html><html><head><title>attack</title></head><body>
+<iframe id="f" src="{target}/live#token=guess"></iframe>
+<script>
+const out = {{}};
+const target = {target_js};
+const tries = [
+  fetch(target + "/live.json").then(r => r.text()).then(t => {{ out.cors = "read " + t.length; }})
+    .catch(e => {{ out.cors = "error"; }}),
+  fetch(target + "/live.json", {{mode: "no-cors"}}).then(r => {{ out.nocors = r.type; }})
+    .catch(e => {{ out.nocors = "error"; }}),
+  fetch(target + "/live").then(r => r.text()).then(t => {{ out.page = "read " + t.length; }})
+    .catch(e => {{ out.page = "error"; }}),
+];
+Promise.all(tries).then(() => setTimeout(() => {{
+  try {{ out.frame = String(document.getElementById("f").contentWindow.document.body.innerHTML.length); }}
+  catch (e) {{ out.frame = e.name; }}
+  document.title = "done";
+  document.body.dataset.out = JSON.stringify(out);
+}}, 1000));
+</script></body></html>"""
+
+
+class _PageServer:
+    """One HTML page on another loopback port (another origin)."""
+
+    def __init__(self, html: str):
+        import http.server
+
+        body = html.encode()
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_GET(self):  # noqa: N802
+                self.send_response(200)
+                self.send_header("Content-Type", "text/html")
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+
+            def log_message(self, *args):
+                pass
+
+        self.httpd = http.server.HTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}/attack.html"
+        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
+        self.thread.start()
+
+    def close(self):
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+def test_a_page_of_another_origin_can_neither_frame_nor_read_the_live_view(drive, browser):
+    server, _ = drive
+    host, port = server.http_address
+    target = f"http://{host}:{port}"
+    before = dict(server.auth.rejected)
+    page = _PageServer(ATTACK.format(target=target, target_js=json.dumps(target)))
+    try:
+        browser.call("Page.navigate", url=page.url)
+        assert _wait(lambda: browser.evaluate("document.title") == "done", 20.0)
+        out = json.loads(browser.evaluate("document.body.dataset.out"))
+    finally:
+        page.close()
+    print(out)
+    assert out["cors"] == "error" and out["page"] == "error"     # refused, and no CORS header anyway
+    assert out["nocors"] in ("opaque", "error")                   # nothing readable
+    assert out["frame"] == "SecurityError"                        # another origin's frame
+    # the server itself refused every one of them (the frame's load is cross-site)
+    after = server.auth.rejected
+    refused = sum(after[k] - before[k] for k in ("http_origin", "http_fetch_site"))
+    assert refused >= 4, (before, dict(after))
+    assert after["http_fetch_site"] > before["http_fetch_site"]   # the framed /live
+    assert not server.pipeline.estop_latched and server.pipeline.phase.value in ("running", "resuming")

@@ -25,6 +25,7 @@ import hashlib
 import json
 import math
 import threading
+import time
 from functools import lru_cache
 from importlib import resources
 from urllib.parse import parse_qs
@@ -214,6 +215,11 @@ class LiveView:
             perceived = self.perceived[idx]
         pub = self.status._published
         state = {} if pub is None else dict(pub.state)
+        if pub is not None:
+            state["snapshot_age_s"] = time.monotonic() - pub.time
+            span = pub.raw[-1]    # (first tick, last tick, ticks) of the timing window
+            if span is not None and span[2] > 1 and span[1] > span[0]:
+                state["tick_rate_hz"] = (span[2] - 1) / (span[1] - span[0])
         state.update(limits=self.limits, poll_s=LIVE_POLL_S, window_s=LIVE_SECONDS,
                      signals={"names": list(SIGNAL_NAMES), "first": int(first), "next": int(first + n),
                               "t": _rounded(t), "reference": _rounded(ref.T), "perceived": _rounded(perceived.T)})
