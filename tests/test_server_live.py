@@ -21,6 +21,7 @@ from motioncue.server.config import ServerConfig
 from motioncue.server.live import LIVE_POLL_S, LiveView, ObservedReference, SignalRing
 from motioncue.server.loop import MotionServer
 from motioncue.server.packets import Status
+from motioncue.server.status import StatusHTTPServer
 from motioncue.server.testing import CommandReceiver
 
 
@@ -59,7 +60,7 @@ def test_observed_reference_returns_the_generators_numbers():
 def _fake_view(rate_hz=100.0):
     platform = StewartPlatform.preset("davsi")
     ring = SignalRing(rate_hz)
-    status = SimpleNamespace(ring=ring, _published=None)
+    status = SimpleNamespace(ring=ring, published=None)
     pipeline = SimpleNamespace(platform=platform, dt=1.0 / rate_hz, config=SimpleNamespace(reference=ReferenceConfig()),
                                leg_lo=float(platform.limits.leg_min) + 0.01, leg_hi=float(platform.limits.leg_max) - 0.01)
     return LiveView(status, pipeline), ring, platform
@@ -106,6 +107,30 @@ def test_platform_at_rest_is_perceived_as_rest_and_missing_reference_is_null():
     assert all(v is None for row in s["reference"] for v in row)
     assert s["first"] == 0 and s["next"] == 20
     assert view.data(20)["signals"]["t"] == []      # nothing new
+
+
+def test_non_finite_status_values_become_null_and_a_failing_page_is_a_500():
+    view, ring, _ = _fake_view()
+    ring.record(0.0, np.zeros(6), None)
+    view.status.published = SimpleNamespace(time=0.0, raw=(None,) * 6,
+                                            state={"phase": "running", "input_age_s": float("nan"),
+                                                   "pose": [0.0, float("inf")]})
+    d = json.loads(json.dumps(view.data(0), allow_nan=False))
+    assert d["input_age_s"] is None and d["pose"] == [0.0, None] and d["phase"] == "running"
+
+    def broken(path, query):
+        raise RuntimeError("a bug")
+
+    http_server = StatusHTTPServer(0, lambda: b'{"phase": "waiting"}', lambda c: None, pages=broken)
+    try:
+        host, port = http_server.address
+        for path, code in (("/live", 500), ("/status", 200), ("/live.json", 500), ("/status", 200)):
+            c = http.client.HTTPConnection(host, port, timeout=5)
+            c.request("GET", path)
+            assert c.getresponse().status == code
+            c.close()
+    finally:
+        http_server.close()
 
 
 @pytest.fixture(scope="module")

@@ -213,8 +213,8 @@ class LiveView:
             t, ref = t[:n], ref[:n]
             idx = np.arange(first, first + n) % self.ring.size
             perceived = self.perceived[idx]
-        pub = self.status._published
-        state = {} if pub is None else dict(pub.state)
+        pub = self.status.published
+        state = {} if pub is None else _finite_json(pub.state)
         if pub is not None:
             state["snapshot_age_s"] = time.monotonic() - pub.time
             span = pub.raw[-1]    # (first tick, last tick, ticks) of the timing window
@@ -222,7 +222,7 @@ class LiveView:
                 state["tick_rate_hz"] = (span[2] - 1) / (span[1] - span[0])
         state.update(limits=self.limits, poll_s=LIVE_POLL_S, window_s=LIVE_SECONDS,
                      signals={"names": list(SIGNAL_NAMES), "first": int(first), "next": int(first + n),
-                              "t": _rounded(t), "reference": _rounded(ref.T), "perceived": _rounded(perceived.T)})
+                              "t": [round(x, 4) for x in t.tolist()], "reference": _rounded(ref.T), "perceived": _rounded(perceived.T)})
         return state
 
     def handle(self, path: str, query: str):
@@ -238,6 +238,18 @@ class LiveView:
             body = json.dumps(self.data(since), allow_nan=False).encode()
             return 200, "application/json", body, live_headers()
         return None
+
+
+def _finite_json(value):
+    """A copy of a JSON-ready structure with every non-finite float as None (JSON has no NaN,
+    and the page must never fail to parse an answer)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_json(v) for v in value]
+    return value
 
 
 def _rounded(a: np.ndarray):

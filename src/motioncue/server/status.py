@@ -208,6 +208,11 @@ class ServerStatus:
         # one reference assignment: a reader sees the old publication or the new one
         self._published = _Published(now, self._state(self.pipeline, now), self._raw)
 
+    @property
+    def published(self) -> _Published | None:
+        """The latest publication (``time``, ``state``, ``raw`` windows; never changed), or None."""
+        return self._published
+
     def published_json(self) -> bytes:
         """The latest published status as JSON bytes, plus ``snapshot_age_s`` (how old the
         publication is [s]: a stuck tick loop shows as a growing age). Takes no lock the
@@ -248,7 +253,7 @@ def format_status_line(snap: dict) -> str:
 _REASONS = {200: "OK", 202: "Accepted", 400: "Bad Request", 401: "Unauthorized", 403: "Forbidden",
             404: "Not Found", 405: "Method Not Allowed", 408: "Request Timeout",
             413: "Payload Too Large", 415: "Unsupported Media Type", 431: "Request Header Fields Too Large",
-            503: "Service Unavailable"}
+            500: "Internal Server Error", 503: "Service Unavailable"}
 _SINGLE = ("host", "origin", "authorization", "content-type", "content-length", "sec-fetch-site")
 
 
@@ -496,7 +501,13 @@ class StatusHTTPServer:
         if method == "GET":
             if path.rstrip("/") in ("", "/status"):
                 return 200, self._snapshot(), None
-            page = self._pages(path, query) if self._pages is not None else None
+            page = None
+            if self._pages is not None:
+                try:
+                    page = self._pages(path, query)
+                except Exception:   # a bug in a page must not end the thread that serves e-stops
+                    log.exception("HTTP page %s failed", path)
+                    return 500, {"error": "page"}, None
             if page is not None:
                 code, ctype, data, extra = page
                 return code, (ctype, data), extra
