@@ -46,6 +46,9 @@ def test_excursions_match_design(table):
 def test_excursion_ranges_within_15_percent_of_table3(p, table):
     text = table.format(p.limits.reference)
     print("\n" + text)
+    # the limiting actuators are named 1-6, as the plots name them
+    e = table["surge"]
+    assert f"actuator {e.minimum_leg + 1} {e.minimum_bound}" in text and "leg 0" not in text
     for axis, (lo, hi) in TABLE3.items():
         want = _si(axis, hi) - _si(axis, lo)
         np.testing.assert_allclose(table[axis].range, want, rtol=0.15,

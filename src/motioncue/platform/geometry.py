@@ -225,8 +225,8 @@ class PlatformGeometry:
         ``centre - half`` to the pair next clockwise): the usual zig-zag of a 6-6 hexapod.
 
         Legs are numbered pair by pair in the order of ``base_pair_centres_deg``, the joint at
-        ``centre - half`` first. For davsi (pairs at 60/180/300 deg) leg 0 runs from base 57.7
-        deg to platform 17.7 deg, leg 1 from 62.3 to 102.3 deg, and a rotation by +120 deg about
+        ``centre - half`` first. For davsi (pairs at 60/180/300 deg) actuator 1 (row 0) runs from base 57.7
+        deg to platform 17.7 deg, actuator 2 from 62.3 to 102.3 deg, and a rotation by +120 deg about
         z maps leg ``i`` onto leg ``i + 2 (mod 6)``.
 
         Parameters
