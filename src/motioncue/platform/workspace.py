@@ -98,15 +98,16 @@ class ExcursionTable:
     def format(self, reference: PerformanceReference | None = None) -> str:
         """Text table (metres and degrees); with ``reference``, its ranges and the difference."""
         # the unit sits with the axis name, so no column runs into it
-        head = f"{'axis':<11} {'min':>9} {'max':>9} {'range':>8}  {'limited by (min / max)':<30}"
+        head = f"{'axis':<11} {'min':>9} {'max':>9} {'range':>8}  {'limited by (min / max)':<39}"
         if reference is not None:
             head += f" {'ref min':>8} {'ref max':>8} {'ref range':>9} {'diff':>7}"
         lines = [head]
         for k, e in enumerate(self.axes):
             s, unit = (np.rad2deg(1.0), "deg") if e.rotational else (1.0, "m")
-            why = f"actuator {_n(e.minimum_leg)} {e.minimum_bound} / actuator {_n(e.maximum_leg)} {e.maximum_bound}"
+            why = (f"actuator {_n(e.minimum_leg)} {e.minimum_bound} / "
+                   f"actuator {_n(e.maximum_leg)} {e.maximum_bound}")
             line = (f"{e.axis + ' [' + unit + ']':<11} {e.minimum * s:>9.4f} {e.maximum * s:>9.4f} "
-                    f"{e.range * s:>8.4f}  {why:<30}")
+                    f"{e.range * s:>8.4f}  {why:<39}")
             if reference is not None:
                 rng = reference.excursion_range[k]
                 line += (f" {reference.excursion_min[k] * s:>8.3f} "
