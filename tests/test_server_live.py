@@ -204,3 +204,37 @@ def test_page_and_its_data_refuse_other_hosts_origins_and_sites(server):
     assert s["next"] - s["first"] == len(s["t"]) > 0
     assert all(v is not None and math.isfinite(v) for row in s["perceived"] for v in row)
     assert _get(server, "/live.json?since=oops")[0] == 200    # a bad cursor is the whole window
+
+
+def test_perceived_platform_motion_agrees_with_simulate():
+    """The page's perceived motion of the commanded poses against simulate()'s perceived motion
+    of the emulator's state (an independent path: the emulator's servos, their exact rates and
+    accelerations). They differ by the servos' lag behind the command - the command's own
+    exact rates give the same difference as the page's backward differences (max 0.139 vs
+    0.133 m/s^2 in sway) - so the bound is loose: rms error within 10 % of each moving
+    channel's rms (observed 1.8-7.5 %), largest error within 25 % of its peak (observed 19 %
+    in sway and roll rate, where the tilt coordination's rate limit steps the acceleration)."""
+    from motioncue import scenarios, simulate
+    from motioncue.cueing import make
+
+    view, ring, platform = _fake_view()
+    n = 900
+    ring.size = n + 1   # the whole run in the ring (it keeps size - 1 complete rows)
+    ring.t, ring.pose, ring.ref = np.full(n + 1, np.nan), np.zeros((n + 1, 6)), np.full((n + 1, 6), np.nan)
+    view.perceived = np.full((n + 1, 6), np.nan)
+    scenario = scenarios.get("slalom")
+    mca = make("classical", platform=platform, dt=0.01, reference=ReferenceConfig())   # its presets
+    series = simulate(scenario, mca, platform, reference=ReferenceConfig(), duration=(n - 1) * 0.01).series
+    for k in range(n):
+        ring.record(0.01 * k, series["cmd_pose"][k], series["ref_perceived_scaled"][k])
+    s = view.data(0)["signals"]
+    got = np.array(s["perceived"], dtype=float).T
+    want = series["perceived"][:n]
+    peak = np.abs(want).max(axis=0)
+    assert peak[0] > 0.1 and peak[1] > 0.5 and peak[5] > 0.02   # the weave: surge, sway, yaw
+    err = got - want
+    rms = np.sqrt(np.mean(want ** 2, axis=0))
+    assert np.all(np.sqrt(np.mean(err ** 2, axis=0)) <= 0.10 * rms)
+    assert np.all(np.abs(err).max(axis=0) <= 0.25 * peak)
+    np.testing.assert_allclose(np.array(s["reference"], dtype=float).T, series["ref_perceived_scaled"][:n],
+                               rtol=5.0001e-6, atol=1e-12)
