@@ -341,7 +341,6 @@ class MotionServer:
     def _tick(self, slot: float, start: float, realtime: bool) -> None:
         """One tick at ``slot`` (the command's time), started at ``start`` [s]."""
         out = self.pipeline.tick(slot)
-        self.status.ring.record(out.t, out.pose, self._observed.take())   # three row writes
         # published before the send (~20 us): whoever has seen this command can read its status
         self.status.last_output = out
         self.status.publish(start)
@@ -353,6 +352,8 @@ class MotionServer:
                 log.error("sending the command (%s) failed (%s); counted as send_errors",
                           self._sink.description, exc)
         sent = time.monotonic()
+        # the live view's ring: three row writes, after the send
+        self.status.ring.record(out.t, out.pose, self._observed.take())
         latency = None if out.sample_arrival is None else sent - out.sample_arrival
         self.status.record_tick(start, slot if realtime else None, latency, out, compute=sent - start)
         if self.recorder is not None:
