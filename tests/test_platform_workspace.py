@@ -46,6 +46,9 @@ def test_excursions_match_design(table):
 def test_excursion_ranges_within_15_percent_of_table3(p, table):
     text = table.format(p.limits.reference)
     print("\n" + text)
+    # the limiting actuators are named 1-6, as the plots name them
+    e = table["surge"]
+    assert f"actuator {e.minimum_leg + 1} {e.minimum_bound}" in text and "leg 0" not in text
     for axis, (lo, hi) in TABLE3.items():
         want = _si(axis, hi) - _si(axis, lo)
         np.testing.assert_allclose(table[axis].range, want, rtol=0.15,
@@ -98,12 +101,12 @@ def test_check_reachable_names_the_leg(p, table):
     pose = np.zeros(6)
     pose[0] = table["surge"].maximum + 0.01
     leg = table["surge"].maximum_leg
-    with pytest.raises(WorkspaceError, match=rf"leg {leg} length"):
+    with pytest.raises(WorkspaceError, match=rf"actuator {leg + 1} length"):
         p.check_reachable(pose)
     p.check_reachable(np.zeros(6))
     batch = np.zeros((4, 6))
     batch[2] = pose
-    with pytest.raises(WorkspaceError, match=rf"pose \(2,\): leg {leg}"):
+    with pytest.raises(WorkspaceError, match=rf"pose \(2,\): actuator {leg + 1}"):
         p.check_reachable(batch)
 
 

@@ -151,6 +151,16 @@ class InputConfig:
     allow_from : tuple of str
         Addresses or CIDR networks telemetry is accepted from (default loopback only); the
         first sender is locked for the session (``motioncue.server.sources``).
+    axis_map : tuple of 6 str
+        Signed source of each channel x, y, z (specific force), roll, pitch, yaw (rate), after
+        the format's conversion, e.g. ``"x=-y, y=x"`` (the rest unchanged); given as that
+        string, a table or a list of six; stored as ``("-y", "+x", "+z", ...)``.
+    axis_gain : tuple of 6 float
+        Gain per channel after the map and the lever arm, on the specific force's deviation
+        from rest (gravity is never scaled) [-], 0..10; ``"yaw=0.5"``, a table or six numbers.
+    axis_limit : tuple of 6 (float or None)
+        Clip limit per channel after the gain (force deviation from rest [m/s^2], rate
+        [rad/s]); None: no clip.
     """
 
     format: InputFormat = "native"
@@ -163,6 +173,9 @@ class InputConfig:
     outsim_angular_velocity_frame: Literal["world", "vehicle"] = "world"
     bng1_acceleration_frame: Literal["vehicle", "world"] = "vehicle"
     allow_from: tuple[str, ...] = ("127.0.0.0/8",)
+    axis_map: tuple[str, ...] = ("+x", "+y", "+z", "+roll", "+pitch", "+yaw")
+    axis_gain: tuple[float, ...] = (1.0,) * 6
+    axis_limit: tuple[float | None, ...] = (None,) * 6
 
     def __post_init__(self):
         if isinstance(self.lever_arm, list):
@@ -190,6 +203,17 @@ class InputConfig:
         from .sources import parse_allow_from
 
         parse_allow_from("input.allow_from", self.allow_from, source)
+        from .axes import parse_axis_gain, parse_axis_limit, parse_axis_map
+
+        _set(self, "axis_map", parse_axis_map("input.axis_map", self.axis_map, source))
+        _set(self, "axis_gain", parse_axis_gain("input.axis_gain", self.axis_gain, source))
+        _set(self, "axis_limit", parse_axis_limit("input.axis_limit", self.axis_limit, source))
+
+    def axes(self):
+        """The :class:`~motioncue.server.packets.AxisMap` of ``axis_map``, ``axis_gain``, ``axis_limit``."""
+        from .axes import AxisMap
+
+        return AxisMap(source=self.axis_map, gain=self.axis_gain, limit=self.axis_limit)
 
 
 @dataclass(frozen=True)

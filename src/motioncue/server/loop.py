@@ -56,6 +56,7 @@ import time
 from .config import ServerConfig
 from .actuators import make_sink
 from .auth import ControlAuth
+from .live import LiveView, ObservedReference
 from .packets import Control, PacketDropped
 from .pipeline import CueingPipeline, Phase
 from .recording import Recorder
@@ -161,6 +162,10 @@ class MotionServer:
         self.auth = ControlAuth.from_config(config)        # the session token (0600 file)
         self.status = ServerStatus(config.status.window, config.dt, pipeline=self.pipeline,
                                    sources=self.sources, auth=self.auth)
+        # the live view's ring keeps the perceived reference: the generator is wrapped, its
+        # numbers are unchanged
+        self._observed = ObservedReference(self.pipeline.reference)
+        self.pipeline.reference = self._observed
         self.recorder = Recorder(config) if config.recording.path else None
         self._controls: collections.deque = collections.deque()   # from request()
         # (arrival, data, sender address) read from the socket, not yet fed
@@ -190,10 +195,15 @@ class MotionServer:
             s.setblocking(False)
             self._socks.append(s)
         self.http = None
+        self.live = None
         if config.status.http:
             # the published status: the HTTP thread never takes a lock the tick thread holds
+            self.live = LiveView(self.status, self.pipeline)
             self.http = StatusHTTPServer(config.status.http_port, self.status.published_json,
-                                         self.request, auth=self.auth)
+                                         self.request, auth=self.auth, pages=self.live.handle)
+            host, port = self.http.address
+            # the token travels in the fragment, which the browser never sends to the server
+            log.info("live view: http://%s:%d/live#token=%s", host, port, self.auth.token)
 
     def _bind(self, host: str, port: int, rcvbuf: int | None = None) -> socket.socket:
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -342,6 +352,8 @@ class MotionServer:
                 log.error("sending the command (%s) failed (%s); counted as send_errors",
                           self._sink.description, exc)
         sent = time.monotonic()
+        # the live view's ring: three row writes, after the send
+        self.status.ring.record(out.t, out.pose, self._observed.take())
         latency = None if out.sample_arrival is None else sent - out.sample_arrival
         self.status.record_tick(start, slot if realtime else None, latency, out, compute=sent - start)
         if self.recorder is not None:
