@@ -98,7 +98,8 @@ def play(fmt, mca, platform, n, rx=None, **cfg):
         # n cued commands, and every packet fed (realtime cues the newest sample per tick)
         running = lambda pkts: (sum(1 for p in pkts if p.status & Status.RUNNING) >= n  # noqa: E731
                                 and server.snapshot()["counters"]["packets"] >= n)
-        assert rx.wait_for(running, 5.0), "not every packet produced a command"
+        # a bounded wait, generous because a loaded CI machine runs the ticks late
+        assert rx.wait_for(running, 20.0), "not every packet produced a command"
         snap = server.snapshot()
     finally:
         server.close()

@@ -151,7 +151,9 @@ def test_estop_under_a_telemetry_flood_is_sent_within_two_ticks(platform, via):
     # the flood really was one: far more packets than ticks reached the server
     c = snap["counters"]
     assert c["packets"] > 5 * c["ticks"], info
-    assert sent - sent_before > 2_000, (sent_before, sent)
+    # ... and it went on while the e-stop was requested and sent: more packets than 5 per tick
+    # of that window (the e-stop's ticks and the 0.2 s after it)
+    assert sent - sent_before > 5 * (k - requested_at + 20), (sent_before, sent)
     # no slot skipped while the flood was on: the loop catches up instead of skipping, and
     # every command carries its slot time, one period after the previous one (on the old
     # loop the stream had gaps of seconds, the slots in them skipped as overruns)
