@@ -251,6 +251,17 @@ def test_reference_rows_and_stage_scale(platform):
     np.testing.assert_array_equal(rows[:, :6], 1.0)
     np.testing.assert_array_equal(rows[:, 6:], 0.0)
     np.testing.assert_allclose(m.stage_scale, [1.0, 1.0, 5.0, 5.0], rtol=1e-12)
+    # the specific-force rows: the scaled force minus upright gravity (0, 0, -g)
+    f = np.tile([0.5, -0.2, -9.81 + 0.3], (5, 1))
+    rows = m.reference_rows(np.ones((5, 6)), f)
+    np.testing.assert_allclose(rows[:, 6:9], np.tile([0.5, -0.2, 0.3], (5, 1)), rtol=0,
+                               atol=1e-12)
+    np.testing.assert_array_equal(rows[:, 9:], 0.0)
+    # no decay: every node tracks with factor 1; a decay T: exp(-tau / (2 T)) on the residual
+    np.testing.assert_array_equal(m.tracking_scale([0.0, 0.3]), [1.0, 1.0])
+    decayed = NMPCModel(NMPCConfig(weights=CostWeights(tracking_decay=0.5)), platform)
+    np.testing.assert_allclose(decayed.tracking_scale([0.0, 0.5, 1.0]),
+                               [1.0, np.exp(-0.5), np.exp(-1.0)], rtol=1e-14)
 
 
 def test_unstable_integrator_steps_are_refused(platform):
@@ -273,8 +284,8 @@ def test_discrete_map_equals_the_erk_integrator_for_every_step_count(platform):
     X, U = _random_state(m, n=5)
     for x, u in zip(X, U):
         for hv, nv in ((0.01, 2), (0.05, 3), (0.1, 4)):
-            ref = np.asarray(m.integrator(hv, steps=nv)(x, u, [1e-3, 2e-3, 0.01, -0.02])).ravel()
-            got = np.asarray(phi(x, u, [1e-3, 2e-3, 0.01, -0.02], hv, nv)).ravel()
+            ref = np.asarray(m.integrator(hv, steps=nv)(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0])).ravel()
+            got = np.asarray(phi(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0], hv, nv)).ravel()
             np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-14)
 
 

@@ -116,7 +116,7 @@ def _grid(duration: float, dt: float, step: float | None) -> tuple[int, int]:
 
 
 def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig | None = None,
-                 omega: np.ndarray | None = None) -> OracleSolution:
+                 omega: np.ndarray | None = None, f: np.ndarray | None = None) -> OracleSolution:
     """Solve the NMPC's problem over a whole drive with perfect knowledge of the future.
 
     Parameters
@@ -133,6 +133,10 @@ def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig |
         The scaled vehicle angular velocity at the same samples (``Reference.omega_scaled``)
         [rad/s]: the rotation the NMPC's roll/pitch rate bound lets the platform have beyond
         Table 1. None: zero (the bound then holds the platform's absolute roll/pitch rate).
+    f : ndarray, shape (n, 3), optional
+        The scaled specific force at the same samples (``Reference.f_scaled``) [m/s^2], the
+        reference of the NMPC's specific-force rows (``CostWeights.specific_force``). None:
+        upright gravity (those rows then pull towards no force).
 
     Returns
     -------
@@ -168,7 +172,15 @@ def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig |
         # the NMPC's rotation-excess bound measures the platform's rates against
         node_params[:, 2:4] = omega[idx, 0:2]
     # the model's own layout of the stage references (the perceived preview and zeros)
-    ref = np.asarray(m.reference_rows(perceived[idx]), dtype=float)
+    if f is not None:
+        f = np.asarray(f, dtype=float)
+        if f.shape != (perceived.shape[0], 3) or not np.all(np.isfinite(f)):
+            raise ConfigError("f", f.shape, f"a finite ({perceived.shape[0]}, 3) array, one row per "
+                              "sample of perceived")
+        f = f[idx]
+    else:
+        f = np.tile([0.0, 0.0, -m.g], (idx.size, 1))
+    ref = np.asarray(m.reference_rows(perceived[idx], f), dtype=float)
 
     cfg = m.config
     c = cfg.constraints
@@ -396,5 +408,6 @@ def build_oracle(platform, dt: float, model, scenario=None, reference=None, *,
     reference = reference or ReferenceConfig()
     ref = build_reference(scenario, reference, dt=dt)
     cfg = OracleConfig(grid_step=grid_step, tol=tol, max_iter=max_iter, print_level=print_level)
-    solution = solve_oracle(ref.perceived_scaled, dt, model, cfg, omega=ref.omega_scaled)
+    solution = solve_oracle(ref.perceived_scaled, dt, model, cfg, omega=ref.omega_scaled,
+                            f=ref.f_scaled)
     return OracleMCA(solution, model, dt)

@@ -344,7 +344,7 @@ class AcadosRTISolver:
             self._grid = np.zeros((cfg.N + 1, 0))
         self.np_ = self.np_model + self._grid.shape[1]
         self.ny, self.ny_e = model.ny, model.ny_e
-        self.n_ref = 6
+        self.n_ref = model.n_ref
         self.key = _acados.config_hash(cfg.solver_key(), model.description(), _HELPER_VERSION,
                                        _source_digest(), casadi.__version__,
                                        getattr(ac, "__version__", "0.2"))

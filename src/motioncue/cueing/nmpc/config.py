@@ -77,6 +77,11 @@ class CostWeights:
     """W_a_hat on the perceived specific force error [1/(m/s^2)^2] (Table 2: 2e-2)."""
     perceived_rate: tuple[float, float, float] = (10e-2, 10e-2, 10e-2)
     """W_omega_hat on the perceived angular velocity error [1/(rad/s)^2] (Table 2: 10e-2)."""
+    specific_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Weight on the error of the eye-point specific force itself, the otoliths' input, against
+    the scaled reference's [1/(m/s^2)^2] (not in the thesis: 0). The otolith model passes a
+    slow force at about a third of its gain, so tracking its output alone leaves slow force
+    errors (a drifting pitch, a short sustained tilt) nearly free (see :mod:`.model`)."""
     rot_rate: float = 1e-3
     """W_omega_rot on the rotational Euler rates [1/(rad/s)^2] (Table 2)."""
     rot_angle: float = 1e-3
@@ -96,15 +101,26 @@ class CostWeights:
     """Input weight on the rotational Euler accelerations [1/(rad/s^2)^2]."""
     terminal: float = 10.0
     """Terminal weight P = terminal * (state part of the stage weights) [-]."""
+    tracking_decay: float | None = None
+    """Time constant ``T`` [s] of a decay of the tracking weights along the horizon: the
+    perceived-error weights of the node ``tau_k`` seconds ahead are multiplied by
+    ``exp(-tau_k / T)`` (the other weights stay). None: no decay (the thesis). With the
+    constant prediction the far part of a long horizon is a guess: a decay lets the
+    horizon see the workspace and the washout without acting on that guess (see
+    :mod:`.model`)."""
 
     def __post_init__(self):
         for name, unit in (("perceived_force", "1/(m/s^2)^2"), ("perceived_rate", "1/(rad/s)^2"),
+                           ("specific_force", "1/(m/s^2)^2"),
                            ("accel", "1/(m/s^2)^2"), ("tilt_accel", "1/(rad/s^2)^2"),
                            ("rot_accel", "1/(rad/s^2)^2")):
             _set(self, name, _triple(f"weights.{name}", getattr(self, name), unit))
         for name in ("rot_rate", "rot_angle", "tilt_rate", "tilt_angle", "legs", "terminal"):
             _set(self, name, positive_float(f"weights.{name}", getattr(self, name),
                                             allow_zero=True))
+        if self.tracking_decay is not None:
+            _set(self, "tracking_decay", positive_float("weights.tracking_decay",
+                                                        self.tracking_decay, unit="s"))
 
 
 @dataclass(frozen=True)

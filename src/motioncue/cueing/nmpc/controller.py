@@ -162,9 +162,15 @@ class NonlinearMPC:
         self._prepared = False
         self._pending = False
         self._advanced = None        # (status, qp stats) of a QP solved in the preparation
-        self._perceived = np.zeros((self.config.N + 1, 6))
+        # stage references: the perceived preview (6), then the specific force minus upright
+        # gravity (3; CostWeights.specific_force)
+        self._perceived = np.zeros((self.config.N + 1, m.n_ref))
         self._omega_ref = np.zeros((self.config.N + 1, 2))  # reference roll/pitch rates
         self._params = np.tile(m.stage_weights(), (self.config.N + 1, 1))
+        # the tracking weights' decay along the horizon (CostWeights.tracking_decay): the
+        # perceived residual and its reference are both scaled by column 4
+        self._track = m.tracking_scale(self.horizon)[:, None]
+        self._params[:, 4] = self._track[:, 0]
         self._legs_meas = m.neutral_legs.copy()
         self.counters = {k: 0 for k in _COUNTERS}
         self._diag = {"status": 0.0, "qp_status": 0.0, "qp_iter": 0.0, "sqp_iter": 0.0,
@@ -275,7 +281,7 @@ class NonlinearMPC:
         w = self._params[0]
         self._params[:, 2:4] = self._shifted_reference(self._omega_ref)
         guess = self._shifted_reference(self._perceived)
-        self.solver.set_reference(guess, self._params)
+        self.solver.set_reference(guess * self._track, self._params)
         if self._advanced_step:
             # the measured-minus-predicted state of this sample is expected again in the next
             # (the servo's lag or lead); the QP is solved there and the predictor covers the rest
@@ -295,6 +301,7 @@ class NonlinearMPC:
     def _solve(self, x0: np.ndarray, perceived: np.ndarray):
         """The feedback phase proper: ``(status, u0, (qp_status, qp_iter))``."""
         s, cfg = self.solver, self.config
+        perceived = perceived * self._track
         if self._advanced is not None:
             # advanced step: the QP was solved at the prediction; move along its tangent
             status, qp = self._advanced
@@ -334,17 +341,26 @@ class NonlinearMPC:
                                           vest=xp[ix.vestibular]), True
 
     def _reference(self, inp: CueingInput) -> tuple[np.ndarray, bool]:
+        """The stage references on :attr:`horizon` (N + 1, 9): the perceived preview and the
+        scaled specific force minus upright gravity (the current ones held without a
+        preview)."""
         n = self.horizon.size
-        if inp.preview is None:
+        pv = inp.preview
+        if pv is None:
             ref = np.broadcast_to(np.asarray(inp.perceived, dtype=float), (n, 6))
+            f = np.broadcast_to(np.asarray(inp.f, dtype=float), (n, 3))
         else:
-            ref = np.asarray(inp.preview.perceived, dtype=float)
-            if ref.shape != (n, 6):
-                offsets = np.asarray(inp.preview.t, dtype=float) - float(inp.t)
+            ref = np.asarray(pv.perceived, dtype=float)
+            f = np.asarray(pv.f, dtype=float)
+            if ref.shape != (n, 6) or f.shape != (n, 3):
+                offsets = np.asarray(pv.t, dtype=float) - float(inp.t)
                 ref = np.column_stack([np.interp(self.horizon, offsets, ref[:, j])
                                        for j in range(6)])
-        ok = bool(np.all(np.isfinite(ref)))
-        return (np.array(ref, dtype=float) if ok else self._perceived.copy()), ok
+                f = np.column_stack([np.interp(self.horizon, offsets, f[:, j])
+                                     for j in range(3)])
+        rows = np.hstack([ref, self.model.force_reference(f)])
+        ok = bool(np.all(np.isfinite(rows)))
+        return (rows if ok else self._perceived.copy()), ok
 
     def _rotation_reference(self, inp: CueingInput) -> np.ndarray:
         """The scaled vehicle roll and pitch rates on :attr:`horizon` (N + 1, 2) [rad/s]:

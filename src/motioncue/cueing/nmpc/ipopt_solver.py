@@ -38,7 +38,7 @@ class IpoptSolver:
         cfg = model.config
         N, nx, nu, ny, ny_e = cfg.N, model.nx, model.nu, model.ny, model.ny_e
         self.N, self.nx, self.nu, self.ny, self.ny_e, self.np_ = N, nx, nu, ny, ny_e, model.np_
-        self.n_ref = 6
+        self.n_ref = model.n_ref
         nh, npar = model.nh, model.np_
         nsb = model.soft_bx.size
 
@@ -48,7 +48,7 @@ class IpoptSolver:
         SL = ca.SX.sym("SL", nsl, N + 1)   # slacks of lower bounds
         SU = ca.SX.sym("SU", nsl, N + 1)   # slacks of upper bounds
         X0 = ca.SX.sym("X0", nx)
-        REF = ca.SX.sym("REF", 6, N + 1)
+        REF = ca.SX.sym("REF", model.n_ref, N + 1)
         PAR = ca.SX.sym("PAR", npar, N + 1)
 
         y_fun = ca.Function("y", [model.x, model.u, model.p], [model.y])
@@ -75,7 +75,7 @@ class IpoptSolver:
                 g.append(F(xk, uk, PAR[:, k]) - X[:, k + 1])
                 lbg.append(np.zeros(nx))
                 ubg.append(np.zeros(nx))
-                r = y_fun(xk, uk, PAR[:, k]) - ca.vertcat(REF[:, k], ca.DM.zeros(ny - 6))
+                r = y_fun(xk, uk, PAR[:, k]) - ca.vertcat(REF[:, k], ca.DM.zeros(ny - model.n_ref))
                 J += stage_scale[k] * 0.5 * ca.sum1(W * r**2)
                 R.append(ca.sqrt(stage_scale[k] * W) * r)
                 slack_scale = stage_scale[k]
@@ -83,7 +83,7 @@ class IpoptSolver:
                 lbg.append(model.lg)
                 ubg.append(model.ug)
             else:
-                r = ye_fun(xk, PAR[:, k]) - ca.vertcat(REF[:, k], ca.DM.zeros(ny_e - 6))
+                r = ye_fun(xk, PAR[:, k]) - ca.vertcat(REF[:, k], ca.DM.zeros(ny_e - model.n_ref))
                 J += 0.5 * ca.sum1(W_e * r**2)
                 R.append(ca.sqrt(W_e) * r)
                 slack_scale = 1.0
@@ -151,7 +151,7 @@ class IpoptSolver:
         self._nsl = nsl
         self.X = np.zeros((N + 1, nx))
         self.U = np.zeros((N, nu))
-        self.yref = np.zeros((N + 1, 6))
+        self.yref = np.zeros((N + 1, model.n_ref))
         self.params = np.tile(model.stage_weights(), (N + 1, 1))
         self._lam_g = None
         self._lam_x = None

@@ -33,17 +33,21 @@ eq. 21 with gravity (:func:`motioncue.frames.specific_force_at`), so tilt coordi
 out of the rotation exactly instead of the small-angle eq. 13-14; the canals see the
 eye-point angular velocity in DF.
 
-Cost residual (nonlinear least squares, eq. 36-39), ``y`` with ``ny = 27 + 2 nt + nu``:
-``f_hat (3), omega_hat (3)`` (tracked against the preview), ``beta_rot_dot, beta_rot`` (3
+Cost residual (nonlinear least squares, eq. 36-39), ``y`` with ``ny = 30 + 2 nt + nu``:
+``f_hat (3), omega_hat (3)`` (tracked against the preview), ``f_DF - (0, 0, -g)`` (3, the
+specific force itself against the preview's scaled ``f``; weight
+``CostWeights.specific_force``, 0 in the thesis), ``beta_rot_dot, beta_rot`` (3
 each), ``beta_tilt_dot, beta_tilt`` (nt each), ``sqrt(W_vp) v_p, sqrt(W_rp) r_p`` (3 each; the
 adaptive weights live inside the residual so the weight matrix stays constant),
 ``legs - l_neutral`` (6) and ``u`` (nu). The terminal residual is the state part at ``u = 0``.
 
-Parameters ``p = (W_rp, W_vp, omega_ref_roll, omega_ref_pitch)`` of each node: the weights
-(the neutral ones with ``"constant"``, eq. 45 at the measured legs with ``"measured"``, the
-thesis, or eq. 45 at the legs the previous plan predicts for that node with ``"predicted"``),
-then the scaled vehicle roll and pitch rate the MCA is asked to cue at that node (the
-preview's ``omega``) [rad/s].
+Parameters ``p = (W_rp, W_vp, omega_ref_roll, omega_ref_pitch, s_track)`` of each node: the
+weights (the neutral ones with ``"constant"``, eq. 45 at the measured legs with
+``"measured"``, the thesis, or eq. 45 at the legs the previous plan predicts for that node
+with ``"predicted"``), the scaled vehicle roll and pitch rate the MCA is asked to cue at that
+node (the preview's ``omega``) [rad/s], and the factor ``s_track`` on the perceived residual
+(the node's reference is multiplied by it too): ``exp(-tau / (2 T))`` at ``tau`` seconds ahead
+with ``CostWeights.tracking_decay = T``, 1 without a decay.
 
 The tilt-rate limit (Table 1, eq. 40) is meant for the attitude motion the vehicle does not
 have: tilting gravity must stay below the canals' threshold. The specific force and the canals
@@ -220,9 +224,9 @@ class NMPCModel:
 
         x = ca.SX.sym("x", nx)
         u = ca.SX.sym("u", nu)
-        p = ca.SX.sym("p", 4)
+        p = ca.SX.sym("p", 5)
         self.x, self.u, self.p = x, u, p
-        self.np_ = 4
+        self.np_ = 5
         ix = self.idx
         b_rot, db_rot = x[ix.beta_rot], x[ix.beta_rot_dot]
         b_tilt, db_tilt = x[ix.beta_tilt], x[ix.beta_tilt_dot]
@@ -264,19 +268,23 @@ class NMPCModel:
         # eq. 45 on the previous plan's legs at each node and passes them per stage.
         w_r, w_v = p[0], p[1]
         w = config.weights
-        state_res = [perceived, db_rot, b_rot, db_tilt, b_tilt, ca.sqrt(w_v) * v_p,
+        # p[4]: the square root of the node's tracking factor (CostWeights.tracking_decay);
+        # the controller scales the node's reference by the same factor
+        state_res = [p[4] * perceived, p[4] * f_dev, db_rot, b_rot, db_tilt, b_tilt, ca.sqrt(w_v) * v_p,
                      ca.sqrt(w_r) * r_p, legs - ca.DM(self.neutral_legs)]
         self.y = ca.vertcat(*state_res, u)
         self.y_e = ca.substitute(ca.vertcat(*state_res), u, ca.DM.zeros(nu))
         self.ny, self.ny_e = int(self.y.shape[0]), int(self.y_e.shape[0])
         w_state = np.concatenate([
-            w.perceived_force, w.perceived_rate, [w.rot_rate] * 3, [w.rot_angle] * 3,
+            w.perceived_force, w.perceived_rate, w.specific_force, [w.rot_rate] * 3, [w.rot_angle] * 3,
             [w.tilt_rate] * nt, [w.tilt_angle] * nt, np.ones(6), [w.legs] * 6])
         self.W = np.concatenate([w_state, w.accel, w.tilt_accel[:nt], w.rot_accel])
         self.W_e = w.terminal * w_state
         #: factor of each stage cost: dt_k / dt (1 on a uniform grid, as in the thesis)
         self.stage_scale = np.asarray(config.time_steps, dtype=float) / config.dt
         self.perceived_slice = slice(0, 6)
+        #: residual rows with a reference: the perceived (6), then the specific force (3)
+        self.n_ref = 9
 
         # Path constraints: legs (eq. 41) unless they are states, leg speeds if asked.
         c = config.constraints
@@ -424,21 +432,41 @@ class NMPCModel:
         return np.concatenate([u[..., iu.a_p], u[..., iu.rot] + u[..., iu.tilt] @ self.tilt_map.T],
                               axis=-1)
 
-    def reference_rows(self, perceived) -> np.ndarray:
-        """Stage references (M, ny): the perceived preview in the first six columns, zeros else."""
+    def reference_rows(self, perceived, f=None) -> np.ndarray:
+        """Stage references (M, ny): the perceived preview in the first six columns, the
+        scaled specific force ``f`` (M, 3) minus upright gravity in the next three (zero when
+        None), zeros else."""
         perceived = np.asarray(perceived, dtype=float)
         out = np.zeros((perceived.shape[0], self.ny))
         out[:, :6] = perceived
+        if f is not None:
+            out[:, 6:9] = self.force_reference(f)
+        return out
+
+    def force_reference(self, f) -> np.ndarray:
+        """The specific-force rows' reference: the scaled specific force ``f`` (..., 3) minus
+        upright gravity ``(0, 0, -g)`` [m/s^2], as the model's ``f_dev``."""
+        out = np.array(f, dtype=float)
+        out[..., 2] += self.g
         return out
 
     def stage_weights(self, legs=None) -> np.ndarray:
-        """Parameters ``(W_rp, W_vp, 0, 0)``: neutral weights, or eq. 45 at ``legs``, and no
-        reference rotation (set columns 2-3 from the preview's roll and pitch rate)."""
+        """Parameters ``(W_rp, W_vp, 0, 0, 1)``: neutral weights, or eq. 45 at ``legs``, no
+        reference rotation (set columns 2-3 from the preview's roll and pitch rate) and an
+        undecayed tracking weight (column 4, see :meth:`tracking_scale`)."""
         if legs is None or self.config.adaptive.mode == "constant":
             a = self.config.adaptive
-            return np.array([a.position_neutral, a.velocity_neutral, 0.0, 0.0])
+            return np.array([a.position_neutral, a.velocity_neutral, 0.0, 0.0, 1.0])
         w_r, w_v = self.law(np.asarray(legs, dtype=float))
-        return np.array([float(w_r), float(w_v), 0.0, 0.0])
+        return np.array([float(w_r), float(w_v), 0.0, 0.0, 1.0])
+
+    def tracking_scale(self, offsets) -> np.ndarray:
+        """Column 4 of the parameters at nodes ``offsets`` [s] ahead: ``exp(-tau / (2 T))``,
+        the square root of the tracking weights' factor (``CostWeights.tracking_decay``
+        ``T``; ones without a decay). The node's perceived reference is multiplied by it."""
+        tau = np.asarray(offsets, dtype=float)
+        T = self.config.weights.tracking_decay
+        return np.ones_like(tau) if T is None else np.exp(-0.5 * tau / T)
 
     def rotation_excess(self, x, omega_ref) -> np.ndarray:
         """Total roll and pitch Euler rate of state(s) ``x`` minus ``omega_ref`` (..., 2)
@@ -458,5 +486,5 @@ class NMPCModel:
             "angular_accel_limits": self.angular_accel_limits.tolist(),
             "tilt_rate_limits": self.tilt_rate_limits.tolist(),
             "vestibular": [m.tolist() for m in self.vestibular_matrices],
-            "nx": self.nx, "nu": self.nu, "ny": self.ny, "nh": self.nh, "model_version": 3,
+            "nx": self.nx, "nu": self.nu, "ny": self.ny, "nh": self.nh, "model_version": 4,
         }
