@@ -1,6 +1,7 @@
-"""What the driver gets from the default NMPC (``make("nmpc")``, N = 50, Ts = 0.01 s):
+"""What the driver gets from the default NMPC (``make("nmpc")``: a graded 2 s horizon, Ts = 0.01 s):
 Table 1's tilt-rate limit on the platform's *measured* roll and pitch motion beyond the
-vehicle's own rotation, the sustained-acceleration tilt, and no roll left after a sway step.
+vehicle's own rotation, the sustained-acceleration tilt, no roll left after a sway step, and no
+pitch or surge cue on a lateral drive.
 
 The rates are the emulator's (what the legs really did), not the controller's plan, and the
 rotation the MCA is asked to cue is the reference's scaled vehicle angular velocity, so the
@@ -93,10 +94,9 @@ def test_sustained_surge_is_cued_by_nose_up_tilt(runs):
     assert res.perceived[held, 0].mean() > 0.8 * ref.mean()
 
 
-@pytest.mark.xfail(strict=True, reason="the 0.5 s horizon tracks the otolith's output: after "
-                   "the onset the platform could not deliver, the output is matched with "
-                   "4.5 deg (78 %) of the 5.85 deg tilt (docs/nmpc.md, 'Not done')")
 def test_sustained_surge_reaches_the_full_tilt(runs):
+    # the 0.5 s horizon tracking the otolith's output alone stopped at 4.5 deg (78 %): the
+    # 2 s horizon sees the sustained force and the specific-force cost asks for all of it
     pitch, _ = _held_pitch(runs[("default", "surge_step")])
     assert pitch.max() >= 0.9 * math.asin(SCALE * 2.0 / G), np.rad2deg(pitch.max())
 
@@ -117,3 +117,38 @@ def test_measured_attitude_rate_on_the_lap_stays_within_table_1(platform, weight
     res = simulate(scenarios.get("lap"), _mca(platform, weights), platform)
     assert _excess_ratio(res) <= 1.0 + SERVO_OVERSHOOT, _excess_ratio(res)
     assert not res.event_counts()
+
+
+@pytest.fixture(scope="module")
+def slalom_runs(platform):
+    """The first 10 s of the built-in slalom (four cones): the default NMPC and the
+    classical washout on its presets (not fitted to the drive)."""
+    sc = scenarios.get("slalom")
+    return {name: simulate(sc, mca, platform, duration=10.0) for name, mca in (
+        ("nmpc", make("nmpc", platform=platform, dt=0.01)),
+        ("classical", make("classical", platform=platform, dt=0.01, tune=False)))}
+
+
+def _rmse(res, channel):
+    e = res.perceived[:, channel] - res.series["ref_perceived_scaled"][:, channel]
+    return float(np.sqrt(np.mean(e * e)))
+
+
+def test_a_lateral_drive_gives_no_pitch_and_no_surge_cue(slalom_runs):
+    """A slalom is a lateral drive: the vehicle does not pitch (its attitude's pitch is 0)
+    and its surge is a small oscillation. The platform must not pitch beyond the tilt that
+    the largest surge force of the reference would ask for (asin(0.20 / g) = 1.2 deg), and
+    its surge must be no worse than the classical washout's (which has no coupling between
+    the channels). Before the specific-force cost and the longer horizon the default pitched
+    2.3 deg nose down on these 10 s (surge RMSE 0.15 against the washout's 0.08)."""
+    nmpc = slalom_runs["nmpc"]
+    f_x = nmpc.series["ref_f_scaled"][:, 0]
+    # the tilt that would cue the reference's largest surge force (about 0.8 deg); the
+    # vehicle's own pitch (scaled) may be cued as rotation on top of that
+    tilt_for_surge = math.asin(np.abs(f_x).max() / G)
+    pitch = np.abs(nmpc.pose[:, 4]).max()
+    assert pitch <= tilt_for_surge, (np.rad2deg(pitch), np.rad2deg(tilt_for_surge))
+    assert _rmse(nmpc, 0) <= _rmse(slalom_runs["classical"], 0), (
+        _rmse(nmpc, 0), _rmse(slalom_runs["classical"], 0))
+    assert not nmpc.event_counts()
+

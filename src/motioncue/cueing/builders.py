@@ -107,7 +107,9 @@ def nmpc(platform, dt, scenario=None, reference=None, *, horizon: int | None = N
     Parameters
     ----------
     horizon : int, optional
-        Uniform grid of ``horizon`` intervals of ``dt`` (default: the config's 50).
+        Uniform grid of ``horizon`` intervals of ``dt`` (default: the preset's graded 2 s
+        grid, :func:`motioncue.cueing.nmpc.presets.default_time_steps`, with the tuned
+        weights; 50 intervals with ``weights="table2"``).
     adaptive_weights : bool, optional
         False switches eq. 45 off (constant weights).
     solver : {"acados", "ipopt"}, optional
@@ -124,10 +126,17 @@ def nmpc(platform, dt, scenario=None, reference=None, *, horizon: int | None = N
 
     from .nmpc import NMPCConfig, NonlinearMPC, uniform_steps
 
+    from .nmpc.presets import default_integrator, default_time_steps
+
+    tuned = isinstance(weights, str) and weights == "tuned"
     if isinstance(weights, str):
         overrides.setdefault("adaptive", nmpc_adaptive(weights))
         weights = nmpc_weights(weights)
-    cfg = NMPCConfig(dt=dt, time_steps=uniform_steps(50, dt), weights=weights, **overrides)
+    if tuned:
+        # the preset's 2 s graded horizon (presets.default_time_steps); Table 2's is 50 x dt
+        overrides.setdefault("integrator", default_integrator())
+    steps = default_time_steps(dt) if tuned else uniform_steps(50, dt)
+    cfg = NMPCConfig(dt=dt, time_steps=steps, weights=weights, **overrides)
     if time_steps is not None:
         cfg = replace(cfg, time_steps=tuple(time_steps))
     elif horizon is not None:
