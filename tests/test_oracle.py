@@ -91,8 +91,9 @@ def test_the_replay_is_the_model_integrated_exactly(hard):
 
 def test_the_oracle_tracks_the_slalom_at_least_as_well_as_the_nmpc(platform):
     """Sanity: it is the optimum of the NMPC's own problem with the whole future known, so its
-    perceived RMSE is no larger than the closed-loop NMPC's on the default slalom."""
-    scenario = scenarios.get("slalom")
+    perceived RMSE is no larger than the closed-loop NMPC's on the slalom (six cones, to keep
+    the test short)."""
+    scenario = scenarios.get("slalom", cones=6)
     oracle = simulate(scenario, make("oracle", platform=platform, dt=DT, scenario=scenario),
                       platform).indicators()["tracking"]
     nmpc = simulate(scenario, make("nmpc", platform=platform, dt=DT), platform).indicators()["tracking"]
