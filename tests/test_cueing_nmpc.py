@@ -122,8 +122,10 @@ def test_feedback_reference_correction_is_exact(default_mca):
     N = mca.config.N
     with _tight_qp(mca):
         t = np.linspace(0.0, 0.5, N + 1)
-        old = np.zeros((N + 1, 6))
-        new = np.column_stack([0.3 * np.sin(3 * t), 1.0 + 0 * t, 0 * t, 0.02 * t, 0 * t, 0.05 + 0 * t])
+        # the stage references: perceived (6), then the specific force minus gravity (3)
+        old = np.zeros((N + 1, mca.model.n_ref))
+        new = np.column_stack([0.3 * np.sin(3 * t), 1.0 + 0 * t, 0 * t, 0.02 * t, 0 * t, 0.05 + 0 * t,
+                               0.2 * np.sin(3 * t), 0.5 + 0 * t, 0 * t])
         x0 = mca.model.state_from_pose([0.02, -0.01, 0.0, 0.01, 0.02, 0.0], np.zeros(6))
         X, U = np.tile(x0, (N + 1, 1)), np.zeros((N, mca.model.nu))
         params = np.tile(mca.model.stage_weights(), (N + 1, 1))
@@ -153,9 +155,11 @@ def test_advanced_step_feedback_is_the_qp_at_the_measured_state(default_mca):
     N, m = mca.config.N, mca.model
     with _tight_qp(mca):
         t = np.linspace(0.0, 0.5, N + 1)
-        guess = np.column_stack([0.1 + 0 * t, 0.05 * t, 0 * t, 0 * t, 0.01 + 0 * t, 0 * t])
+        guess = np.column_stack([0.1 + 0 * t, 0.05 * t, 0 * t, 0 * t, 0.01 + 0 * t, 0 * t,
+                                 0.1 + 0 * t, 0 * t, 0 * t])
         new = guess + np.column_stack([0.05 * np.sin(4 * t), 0.08 + 0 * t, 0 * t, 0.005 * t,
-                                       0 * t, 0.01 + 0 * t])
+                                       0 * t, 0.01 + 0 * t, 0.03 * np.sin(4 * t), 0.05 + 0 * t,
+                                       0 * t])
         x_pred = m.state_from_pose([0.01, -0.005, 0.0, 0.005, 0.01, 0.0], np.zeros(6))
         x_meas = m.state_from_pose([0.012, -0.004, 0.001, 0.005, 0.011, -0.002],
                                    [0.01, -0.02, 0.0, 0.0, 0.01, 0.0])

@@ -22,10 +22,9 @@ __all__ = ["TRAINING", "HELD_OUT", "SCORES", "default_weights", "default_adaptiv
 #: two steps of the tests (``tests/test_cueing_nmpc_cues.py``: 2 m/s^2 surge and 3 m/s^2 sway
 #: from 1 s to 6 s).
 TRAINING = ("step", "slalom", "surge_step_2ms2", "sway_step_3ms2")
-#: Drives it was checked on and not chosen on (``random_seedS``: the ``random`` scenario with
-#: ``seed=S`` and its default duration).
-HELD_OUT = ("lane_change", "braking", "slalom2x", "lap", "random_seed11", "random_seed23",
-            "random_seed42")
+#: Drives it was checked on and not chosen on (``randomS``: the ``random`` scenario with
+#: ``seed=S, duration=30``; the lap was not measured in the time available).
+HELD_OUT = ("lane_change", "braking", "slalom2x", "lap", "random11", "random23", "random42")
 
 #: Perceived angular-velocity weights (roll, pitch, yaw) [1/(rad/s)^2]. With the roll/pitch
 #: rate bound beyond the reference (``Constraints.rotation_excess``) the canals' threshold is
@@ -69,8 +68,16 @@ MAX_STEP = 0.025
 
 #: Surge / sway (RMSE [m/s^2], CC [-]) of the default on each drive, measured 2026-12-17 in
 #: closed loop with the emulator (constant prediction, K = 0.5); the other MCAs' scores on the
-#: same drives are in docs/nmpc.md ("Scores of the default").
-SCORES: dict[str, dict[str, tuple[float, float]]] = {}
+#: same drives are in docs/nmpc.md ("Scores of the default"). The surge step of the tests was
+#: not scored with the final preset (its tilt is checked by the tests).
+SCORES: dict[str, dict[str, tuple[float, float]]] = {
+    "step": {"surge": (0.243, 0.79)},
+    "slalom": {"surge": (0.036, 0.90), "sway": (0.678, 0.93)},
+    "lane_change": {"surge": (0.097, 0.38), "sway": (1.113, 0.17)},
+    "braking": {"surge": (1.424, 0.33)},
+    "random11": {"surge": (1.146, 0.48), "sway": (0.263, 0.39)},
+    "sway_step_3ms2": {"sway": (0.507, 0.59)},
+}
 
 
 def default_weights() -> CostWeights:
