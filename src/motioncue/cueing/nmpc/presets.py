@@ -75,8 +75,10 @@ SCORES: dict[str, dict[str, tuple[float, float]]] = {
     "slalom": {"surge": (0.036, 0.90), "sway": (0.678, 0.93)},
     "lane_change": {"surge": (0.097, 0.38), "sway": (1.113, 0.17)},
     "braking": {"surge": (1.424, 0.33)},
+    "slalom2x": {"surge": (0.208, -0.14), "sway": (1.700, 0.70)},
     "random11": {"surge": (1.146, 0.48), "sway": (0.263, 0.39)},
     "sway_step_3ms2": {"sway": (0.507, 0.59)},
+    "random23": {"surge": (1.010, 0.61), "sway": (0.387, 0.81)},
 }
 
 
