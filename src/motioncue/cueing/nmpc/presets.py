@@ -79,6 +79,7 @@ SCORES: dict[str, dict[str, tuple[float, float]]] = {
     "random11": {"surge": (1.146, 0.48), "sway": (0.263, 0.39)},
     "sway_step_3ms2": {"sway": (0.507, 0.59)},
     "random23": {"surge": (1.010, 0.61), "sway": (0.387, 0.81)},
+    "random42": {"surge": (0.966, 0.50)},
 }
 
 
