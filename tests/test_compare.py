@@ -9,7 +9,7 @@ import pytest
 from motioncue import scenarios
 from motioncue.cli import main
 from motioncue.compare import compare, fit_descriptions, format_comparison, oracle_ratios
-from motioncue.cueing.classical import ClassicalConfig
+from motioncue.cueing.washout.classical import ClassicalConfig
 from motioncue.errors import ConfigError
 from motioncue.metrics import DEFAULT_MAX_DELAY
 from motioncue.simulation import _jsonable

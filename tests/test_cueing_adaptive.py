@@ -9,7 +9,7 @@ import pytest
 from scipy import signal
 
 from motioncue import scenarios
-from motioncue.cueing.adaptive import AdaptiveConfig, AdaptiveModeParams, AdaptiveWashout
+from motioncue.cueing.washout.adaptive import AdaptiveConfig, AdaptiveModeParams, AdaptiveWashout
 from motioncue.errors import ConfigError
 from motioncue.frames import GRAVITY
 from motioncue.protocol import CueingInput, MotionCueingAlgorithm, neutral_state

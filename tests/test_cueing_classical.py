@@ -8,7 +8,7 @@ import pytest
 from scipy import signal
 
 from motioncue import scenarios
-from motioncue.cueing.classical import (ClassicalConfig, ClassicalWashout, simo_ss,
+from motioncue.cueing.washout.classical import (ClassicalConfig, ClassicalWashout, simo_ss,
                                         specific_force_from_tilt, tilt_from_specific_force)
 from motioncue.errors import ConfigError, InputDataError
 from motioncue.frames import GRAVITY

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from motioncue import frames
-from motioncue.cueing import eyebox
-from motioncue.cueing.eyebox import AttitudeBounds
+from motioncue.cueing.lmpc import eyebox
+from motioncue.cueing.lmpc.eyebox import AttitudeBounds
 from motioncue.errors import ConfigError, WorkspaceError
 from motioncue.platform import StewartPlatform
 

@@ -7,8 +7,8 @@ import pytest
 
 from motioncue import scenarios
 from motioncue.cueing import make
-from motioncue.cueing.classical import ClassicalConfig
-from motioncue.cueing.tuning import perceived_error, tune
+from motioncue.cueing.washout.classical import ClassicalConfig
+from motioncue.cueing.washout.tuning import perceived_error, tune
 from motioncue.platform import StewartPlatform
 from motioncue.simulation import simulate
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from motioncue.cueing import lmpc
-from motioncue.cueing.eyebox import EyeBox
+from motioncue.cueing.lmpc import controller as lmpc
+from motioncue.cueing.lmpc.eyebox import EyeBox
 from motioncue.cueing.lmpc import LinearMPC, LinearMPCConfig, blocking_matrix, cueing_model
 from motioncue.errors import ConfigError
 from motioncue.platform import StewartPlatform
@@ -24,7 +24,7 @@ def platform():
 
 @pytest.fixture(scope="module")
 def box(platform):
-    from motioncue.cueing.eyebox import compute_eye_box
+    from motioncue.cueing.lmpc.eyebox import compute_eye_box
 
     cfg = LinearMPCConfig()
     return compute_eye_box(platform, cfg.attitude, cfg.box_margin, rate_limits=cfg.rate_limits,
@@ -374,7 +374,7 @@ def test_reset_from_a_tilted_platform_starts_at_rest(mpcs):
     U = np.zeros((N, 6))
     Y = mpc.predict(U)
     np.testing.assert_allclose(Y[0, mpc.model.rows("angle")], pose[3:], atol=1e-12)
-    from motioncue.cueing.eyebox import eye_from_pose
+    from motioncue.cueing.lmpc.eyebox import eye_from_pose
 
     np.testing.assert_allclose(Y[0, mpc.model.rows("position")],
                                eye_from_pose(pose, mpc.platform.geometry.eye_point), atol=1e-12)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from motioncue import vestibular
-from motioncue.cueing.optimal import (MODES, OptimalConfig, OptimalWashout,
+from motioncue.cueing.washout.optimal import (MODES, OptimalConfig, OptimalWashout,
                                       design, design_mode)
 from motioncue.errors import ConfigError, InputDataError
 from motioncue.frames import GRAVITY

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from motioncue import scenarios
-from motioncue.cueing.adaptive import AdaptiveConfig
-from motioncue.cueing.classical import ClassicalConfig
-from motioncue.cueing.optimal import OptimalConfig
-from motioncue.cueing.tuning import _scaled_inputs, leg_usage, run_open_loop, tune
+from motioncue.cueing.washout.adaptive import AdaptiveConfig
+from motioncue.cueing.washout.classical import ClassicalConfig
+from motioncue.cueing.washout.optimal import OptimalConfig
+from motioncue.cueing.washout.tuning import _scaled_inputs, leg_usage, run_open_loop, tune
 from motioncue.errors import ConfigError
 from motioncue.frames import GRAVITY
 from motioncue.platform import StewartPlatform

@@ -131,7 +131,7 @@ def test_bad_range_and_unknown_parameter_refused():
     with pytest.raises(ConfigError, match="gian") as exc:
         space.subset(["gian"])
     assert "gain" in str(exc.value) and "\n" not in str(exc.value)
-    from motioncue.cueing.classical import ClassicalConfig
+    from motioncue.cueing.washout.classical import ClassicalConfig
 
     renamed = SearchSpace("classical", (Param("hp", 0.1, 1.0, targets=("hp_frequncy[0]",)),))
     with pytest.raises(ConfigError, match="hp_frequncy.*a field of ClassicalConfig") as exc:
@@ -154,10 +154,10 @@ def test_cli_bad_range_refused_before_any_work(tmp_path, capsys):
 
 
 def test_every_declared_space_resolves_against_its_config():
-    from motioncue.cueing.adaptive import AdaptiveConfig
-    from motioncue.cueing.classical import ClassicalConfig
+    from motioncue.cueing.washout.adaptive import AdaptiveConfig
+    from motioncue.cueing.washout.classical import ClassicalConfig
     from motioncue.cueing.lmpc import LinearMPCConfig
-    from motioncue.cueing.optimal import OptimalConfig
+    from motioncue.cueing.washout.optimal import OptimalConfig
 
     configs = {"classical": ClassicalConfig.preset("davsi"), "optimal": OptimalConfig.preset("davsi"),
                "adaptive": AdaptiveConfig.preset("davsi"), "lmpc": LinearMPCConfig()}

@@ -11,7 +11,7 @@ from motioncue.cueing.preset_files import read_preset, write_preset
 
 
 def _classical_preset(path, **extra_params):
-    from motioncue.cueing.classical import ClassicalConfig
+    from motioncue.cueing.washout.classical import ClassicalConfig
 
     space = search_space("classical")
     values = {"gain": 0.8, "hp_frequency.xy": 1.25, "max_tilt": 0.1}
@@ -53,7 +53,7 @@ def test_unknown_parameter_and_wrong_mca_refused_with_one_line(tmp_path):
 
 
 def test_nested_config_fields_round_trip(tmp_path):
-    from motioncue.cueing.optimal import OptimalConfig
+    from motioncue.cueing.washout.optimal import OptimalConfig
 
     space = search_space("optimal")
     base = OptimalConfig.preset("davsi")

@@ -26,7 +26,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from .errors import SolverUnavailableError
+from .errors import ConfigError, SolverUnavailableError
 
 __all__ = ["load", "cache_dir", "config_hash", "SolverStatus"]
 
@@ -82,6 +82,39 @@ def config_hash(*parts: Any) -> str:
     """A short stable hash of JSON-serialisable parts (configs, model versions)."""
     blob = json.dumps(parts, sort_keys=True, default=repr).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
+
+
+class _IntOption(enum.IntEnum):
+    """An integer option of acados/HPIPM with named values."""
+
+    @classmethod
+    def coerce(cls, field: str, value: Any):
+        """The member for ``value``: a member, its integer (as in older config files) or its
+        name in any case (``"primal"``); anything else raises :class:`ConfigError` naming
+        ``field`` and the allowed values."""
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, int) and not isinstance(value, bool) and value in cls._value2member_map_:
+            return cls(value)
+        if isinstance(value, str) and value.upper() in cls.__members__:
+            return cls.__members__[value.upper()]
+        allowed = ", ".join(f"{m.name.lower()} ({m.value})" for m in cls)
+        raise ConfigError(field, value, f"one of {allowed}")
+
+
+class QPWarmStart(_IntOption):
+    """HPIPM's warm start (acados ``qp_solver_warm_start``)."""
+
+    COLD = 0
+    PRIMAL = 1
+    PRIMAL_DUAL = 2
+
+
+class RiccatiAlgorithm(_IntOption):
+    """HPIPM's Riccati recursion (acados ``qp_solver_ric_alg``)."""
+
+    CLASSICAL = 0
+    SQUARE_ROOT = 1
 
 
 class SolverStatus(enum.IntEnum):

@@ -18,7 +18,7 @@ TUNING_MARGIN = 0.01
 def _tuned(config, platform, scenario, reference, tune: bool, margin: float):
     if not tune or scenario is None:
         return config
-    from .tuning import tune as tune_gain
+    from .washout.tuning import tune as tune_gain
 
     scale = 0.5 if reference is None else reference.scale
     # gain <= 1: past the scaled reference a larger gain only exaggerates the cues
@@ -31,35 +31,35 @@ def _tuned(config, platform, scenario, reference, tune: bool, margin: float):
 def classical(platform, dt, scenario=None, reference=None, *, preset: str = "davsi", tune: bool = True,
               margin: float = TUNING_MARGIN, **overrides):
     """Classical washout (B.1), break frequencies and gain fitted to the scenario when one is given."""
-    from .classical import ClassicalConfig, ClassicalWashout
+    from .washout.classical import ClassicalConfig, ClassicalWashout
 
     cfg = ClassicalConfig.preset(preset, dt=dt, **overrides)
     if tune and scenario is not None:
-        from .tuning import fit_classical
+        from .washout.tuning import fit_classical
 
         cfg, _table = fit_classical(cfg, platform, scenario, 0.5 if reference is None else reference.scale,
                                     margin=margin)
-    return ClassicalWashout(cfg)
+    return ClassicalWashout(cfg, platform=platform)
 
 
 @register("optimal")
 def optimal(platform, dt, scenario=None, reference=None, *, preset: str = "davsi", tune: bool = True,
             margin: float = TUNING_MARGIN, **overrides):
     """Optimal washout (B.2), gain tuned to the scenario when one is given."""
-    from .optimal import OptimalConfig, OptimalWashout
+    from .washout.optimal import OptimalConfig, OptimalWashout
 
     cfg = OptimalConfig.preset(preset, dt=dt, **overrides)
-    return OptimalWashout(_tuned(cfg, platform, scenario, reference, tune, margin))
+    return OptimalWashout(_tuned(cfg, platform, scenario, reference, tune, margin), platform=platform)
 
 
 @register("adaptive")
 def adaptive(platform, dt, scenario=None, reference=None, *, preset: str = "davsi", tune: bool = True,
              margin: float = TUNING_MARGIN, **overrides):
     """Adaptive washout (B.3), gain tuned to the scenario when one is given."""
-    from .adaptive import AdaptiveConfig, AdaptiveWashout
+    from .washout.adaptive import AdaptiveConfig, AdaptiveWashout
 
     cfg = AdaptiveConfig.preset(preset, dt=dt, **overrides)
-    return AdaptiveWashout(_tuned(cfg, platform, scenario, reference, tune, margin))
+    return AdaptiveWashout(_tuned(cfg, platform, scenario, reference, tune, margin), platform=platform)
 
 
 @register("lmpc")
@@ -157,7 +157,7 @@ def nmpc_model(platform, dt: float, **nmpc_options):
     return nmpc(platform, dt, solver="ipopt", horizon=1, **options).model
 
 
-@register("oracle")
+@register("oracle", realtime=False)
 def oracle(platform, dt, scenario=None, reference=None, *, grid_step: float | None = None,
            tol: float = 1e-6, max_iter: int = 3000, print_level: int = 0, **nmpc_options):
     """The offline optimum: the NMPC's problem over the whole ``scenario`` (IPOPT), replayed.

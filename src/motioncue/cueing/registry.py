@@ -1,4 +1,9 @@
-"""Build any MCA by name, as the CLI, the comparison study and the server do."""
+"""Build any MCA by name, as the CLI, the comparison study and the server do.
+
+This is the one list of MCA names: the CLI's ``--mca`` choices and the server's ``mca`` field
+read :func:`names` when they are used, so an MCA added with :func:`register` is accepted by
+``make``, ``motioncue run --mca`` and a server config alike.
+"""
 
 from __future__ import annotations
 
@@ -7,19 +12,52 @@ from typing import Any
 
 from .._validate import choice
 
-__all__ = ["NAMES", "make", "register"]
+__all__ = ["NAMES", "BUILTIN_NAMES", "names", "make", "register", "allowed_options",
+           "check_options"]
+
+#: The MCAs that come with motioncue (their builders register when first needed).
+BUILTIN_NAMES = ("null", "direct", "classical", "optimal", "adaptive", "lmpc", "nmpc", "oracle")
+#: Built-in MCAs that need the whole drive beforehand, so the real-time server cannot run them.
+_OFFLINE = {"oracle"}
 
 _BUILDERS: dict[str, Callable[..., Any]] = {}
 
 
-def register(name: str):
-    """Decorator: ``builder(platform, dt, scenario, reference, **options) -> MCA``."""
+def register(name: str, *, realtime: bool = True):
+    """Decorator: ``builder(platform, dt, scenario, reference, **options) -> MCA``.
+
+    ``name`` becomes one of :func:`names` (for :func:`make`, the CLI and the server);
+    ``realtime=False`` marks an MCA that needs the whole drive beforehand (offline only).
+    """
+    if not isinstance(name, str) or not name.isidentifier():
+        from ..errors import ConfigError
+
+        raise ConfigError("name", name, "an MCA name made of letters, digits and _")
 
     def deco(fn):
         _BUILDERS[name] = fn
+        if realtime:
+            _OFFLINE.discard(name)
+        else:
+            _OFFLINE.add(name)
         return fn
 
     return deco
+
+
+def names(realtime: bool = False) -> tuple[str, ...]:
+    """The MCA names :func:`make` knows: the built-in ones, then those added by :func:`register`.
+
+    ``realtime=True`` leaves out the offline ones (the oracle), which the server cannot run.
+    """
+    every = BUILTIN_NAMES + tuple(n for n in _BUILDERS if n not in BUILTIN_NAMES)
+    return tuple(n for n in every if not (realtime and n in _OFFLINE))
+
+
+def __getattr__(name: str) -> Any:
+    if name == "NAMES":
+        return names()  # read at each use: register() adds to it
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @register("null")
@@ -36,16 +74,13 @@ def _direct(platform, dt, scenario=None, reference=None):
     return DirectMCA(DirectConfig(dt=dt))
 
 
-NAMES = ("null", "direct", "classical", "optimal", "adaptive", "lmpc", "nmpc", "oracle")
-
-
 def make(name: str, platform=None, dt: float = 0.01, scenario=None, reference=None, **options):
     """The MCA called ``name`` for ``platform`` at sample time ``dt`` [s].
 
     Parameters
     ----------
     name : str
-        One of :data:`NAMES`.
+        One of :func:`names`.
     platform : StewartPlatform, optional
         Default: the "davsi" preset.
     dt : float
@@ -85,10 +120,10 @@ def make(name: str, platform=None, dt: float = 0.01, scenario=None, reference=No
 # Where the ``**overrides`` of the built-in builders go (module, config class) and the config
 # fields the builder sets itself, so an unknown keyword is refused with the allowed names.
 _OVERRIDES = {
-    "classical": ("classical", "ClassicalConfig", ("dt",)),
-    "optimal": ("optimal", "OptimalConfig", ("dt",)),
-    "adaptive": ("adaptive", "AdaptiveConfig", ("dt",)),
-    "lmpc": ("lmpc", "LinearMPCConfig", ("dt", "horizon_steps")),
+    "classical": ("washout.classical", "ClassicalConfig", ("dt",)),
+    "optimal": ("washout.optimal", "OptimalConfig", ("dt",)),
+    "adaptive": ("washout.adaptive", "AdaptiveConfig", ("dt",)),
+    "lmpc": ("lmpc.config", "LinearMPCConfig", ("dt", "horizon_steps")),
     "nmpc": ("nmpc.config", "NMPCConfig", ("dt", "time_steps", "weights")),
 }
 _FIXED = ("platform", "dt", "scenario", "reference")
@@ -136,8 +171,8 @@ def check_options(name: str, options: dict) -> None:
 
 
 def _builder(name: str):
-    choice("mca", name, NAMES)
     if name not in _BUILDERS:
+        choice("mca", name, names())
         # builders of the heavier MCAs register themselves when their module is imported
         import importlib
 

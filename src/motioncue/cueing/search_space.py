@@ -22,7 +22,8 @@ from typing import Any
 
 from ..errors import ConfigError
 
-__all__ = ["Param", "SearchSpace", "parse_target", "get_target", "set_target"]
+__all__ = ["Param", "SearchSpace", "parse_target", "get_target", "set_target", "mode_washout_space",
+           "TILT_MODES"]
 
 _SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
 
@@ -189,3 +190,34 @@ def set_target(config, path: str, value: Any, owner: str = "search space"):
 
 def _fmt(seg: tuple[str, int | None]) -> str:
     return seg[0] if seg[1] is None else f"{seg[0]}[{seg[1]}]"
+
+
+#: The two tilt-coordinated modes of the optimal and adaptive washouts (per-mode configs).
+TILT_MODES = ("pitch_surge", "roll_sway")
+
+
+def mode_washout_space(mca: str, gain: tuple[float, float], tilt, heave) -> SearchSpace:
+    """The search space of a washout configured per mode (the optimal and adaptive filters).
+
+    The overall gain (linear scale), then one parameter per entry of ``tilt`` shared by the two
+    tilt modes (:data:`TILT_MODES`, which a symmetric platform treats alike), then the heave
+    mode's own; every mode parameter on a log scale. The builder's per-drive gain fit is off
+    (``tune=False``): the search sets the gain.
+
+    Parameters
+    ----------
+    mca : str
+        The MCA's name for :func:`motioncue.cueing.make`.
+    gain : (float, float)
+        Range of ``gain`` [-].
+    tilt, heave : sequence of (field, low, high, doc)
+        Fields of the mode configs, their ranges [unit of the field] and what they are; the
+        parameters are named ``tilt.<field>`` and ``heave.<field>``.
+    """
+    params = [Param("gain", *gain, doc="overall input gain [-]")]
+    params += [Param(f"tilt.{name}", low, high, log=True,
+                     targets=tuple(f"{mode}.{name}" for mode in TILT_MODES), doc=doc)
+               for name, low, high, doc in tilt]
+    params += [Param(f"heave.{name}", low, high, log=True, targets=(f"heave.{name}",), doc=doc)
+               for name, low, high, doc in heave]
+    return SearchSpace(mca, tuple(params), builder_options={"tune": False})

@@ -2,7 +2,7 @@
 
 A server configuration file has top-level keys for the loop and one table per component::
 
-    mca = "classical"          # any name of motioncue.cueing.NAMES
+    mca = "classical"          # a real-time MCA of motioncue.cueing.names()
     platform = "davsi"         # a preset name or a TOML/YAML platform file
     mode = "realtime"          # or "lockstep" (one tick per valid telemetry packet)
     rate_hz = 100.0            # MCA and output rate [Hz]
@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from .._validate import choice, finite_float, positive_float
+from ..cueing.registry import allowed_options, names
 from ..errors import ConfigError
 from ..reference import ReferenceConfig
 
@@ -50,8 +51,17 @@ __all__ = [
     "SAFE_LIMITS",
 ]
 
-#: MCAs the server can run (the registry's names; heavy ones are built on first use).
-MCA_NAMES = ("null", "direct", "classical", "optimal", "adaptive", "lmpc", "nmpc")
+def __getattr__(name: str) -> Any:
+    # MCA_NAMES: the MCAs the server can run, read from the registry at each use, so an MCA
+    # added with motioncue.cueing.register() is accepted (offline ones, the oracle, are not)
+    if name == "MCA_NAMES":
+        return mca_names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def mca_names() -> tuple[str, ...]:
+    """The MCAs the server can run: :func:`motioncue.cueing.registry.names` (real-time ones)."""
+    return names(realtime=True)
 
 InputFormat = Literal["native", "outsim", "bng1", "forza", "codemasters", "f1", "f1_2020"]
 Mode = Literal["realtime", "lockstep"]
@@ -470,7 +480,7 @@ class ServerConfig:
     Attributes
     ----------
     mca : str
-        Motion cueing algorithm (:data:`MCA_NAMES`).
+        Motion cueing algorithm (:func:`mca_names`: the registry's real-time MCAs).
     platform : str
         Platform preset name or platform file (TOML/YAML).
     mode : {"realtime", "lockstep"}
@@ -532,7 +542,7 @@ class ServerConfig:
 
     def validate(self, source: str | None = None) -> None:
         """Raise :class:`ConfigError` naming the first bad field."""
-        choice("mca", self.mca, MCA_NAMES, source)
+        choice("mca", self.mca, mca_names(), source)
         if not isinstance(self.platform, str) or not self.platform:
             raise ConfigError("platform", self.platform, "a preset name or a platform file", source)
         choice("mode", self.mode, ("realtime", "lockstep"), source)
@@ -547,7 +557,7 @@ class ServerConfig:
             raise ConfigError("mca_options", self.mca_options, "a table of keyword options", source)
         allowed = mca_option_names(self.mca) if self.mca_options else frozenset()
         for key in self.mca_options:
-            if key not in allowed:
+            if allowed is not None and key not in allowed:
                 raise ConfigError(f"mca_options.{key}", self.mca_options[key],
                                   f"an option of the {self.mca!r} MCA: "
                                   + (", ".join(sorted(allowed)) if allowed else "none"), source)
@@ -638,29 +648,16 @@ def _build_table(name: str, klass, value: Any, source: str | None):
         raise ConfigError(exc.field, exc.value, exc.expected, source) from None
 
 
-#: Config classes whose fields an MCA builder takes as keyword overrides (module, class).
-_MCA_CONFIGS = {"classical": ("classical", "ClassicalConfig"), "optimal": ("optimal", "OptimalConfig"),
-                "adaptive": ("adaptive", "AdaptiveConfig"), "lmpc": ("lmpc", "LinearMPCConfig"),
-                "nmpc": ("nmpc", "NMPCConfig")}
 #: Set by the server, never an option.
 _NOT_OPTIONS = {"platform", "dt", "scenario", "reference", "overrides", "horizon_steps"}
 
 
-def mca_option_names(mca: str) -> frozenset:
-    """The keys ``mca_options`` may hold for the MCA called ``mca``: its builder's named
-    options and the fields of its config class (that the builder passes on)."""
-    import importlib
-    import inspect
-
-    if mca not in _MCA_CONFIGS:
-        return frozenset()
-    builders = importlib.import_module("motioncue.cueing.builders")
-    params = inspect.signature(getattr(builders, mca)).parameters
-    names = {n for n, p in params.items() if p.kind is p.KEYWORD_ONLY}
-    module, klass = _MCA_CONFIGS[mca]
-    cls = getattr(importlib.import_module(f"motioncue.cueing.{module}"), klass)
-    names |= {f.name for f in dataclasses.fields(cls)}
-    return frozenset(names - _NOT_OPTIONS)
+def mca_option_names(mca: str) -> frozenset | None:
+    """The keys ``mca_options`` may hold for the MCA called ``mca``: what ``cueing.make``
+    accepts (:func:`motioncue.cueing.registry.allowed_options`); None for a registered
+    builder that takes any keyword and checks it itself."""
+    allowed = allowed_options(mca)
+    return None if allowed is None else frozenset(allowed) - _NOT_OPTIONS
 
 
 def load_config(path) -> ServerConfig:

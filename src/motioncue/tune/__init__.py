@@ -2,7 +2,7 @@
 
 - :mod:`motioncue.cueing.search_space`: declared search spaces (:class:`Param`, :class:`SearchSpace`) and their
   validation; each MCA declares its own next to its config (``search_space()`` in
-  ``motioncue.cueing.classical``, ``optimal``, ``adaptive``, ``lmpc``; the NMPC's in
+  ``motioncue.cueing.washout.classical``, ``optimal``, ``adaptive`` and ``motioncue.cueing.lmpc``; the NMPC's in
   :mod:`.nmpc_space`).
 - :mod:`.objective`: the score (perceived RMSE per judged channel over the null MCA's, plus
   a false-cue penalty; infeasible trials pruned).
@@ -34,4 +34,5 @@ def search_space(mca: str) -> SearchSpace:
         return nmpc()
     import importlib
 
-    return importlib.import_module(f"motioncue.cueing.{mca}").search_space()
+    module = "lmpc" if mca == "lmpc" else f"washout.{mca}"
+    return importlib.import_module(f"motioncue.cueing.{module}").search_space()

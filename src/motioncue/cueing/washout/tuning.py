@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import positive_float
-from ..errors import ConfigError
-from ..frames import pose_eye_motion
-from ..protocol import CueingInput, neutral_state
+from ..._validate import positive_float
+from ...errors import ConfigError
+from ...frames import pose_eye_motion
+from ...protocol import CueingInput, neutral_state
 
 __all__ = ["TuningReport", "tune", "run_open_loop", "leg_usage", "build"]
 
@@ -80,7 +80,7 @@ _SCALING_NOTE = ("motioncue.reference.scale_signals: f_s = K (f - f_rest) + f_re
 
 def _scaled_inputs(f, omega, scale: float):
     """Scale the non-gravity specific force and the angular velocity by ``scale`` (eq. B.3)."""
-    from ..reference import scale_signals
+    from ...reference import scale_signals
 
     return scale_signals(f, omega, scale)
 
@@ -148,7 +148,7 @@ def leg_usage(platform, poses, margin: float = 0.0):
 def _scenario(scenario):
     """A :class:`~motioncue.scenarios.Scenario` from a scenario, a name or an object with
     ``t``, ``f`` and ``omega`` (validated by the Scenario)."""
-    from ..scenarios import Scenario, get
+    from ...scenarios import Scenario, get
 
     if isinstance(scenario, str):
         return get(scenario)
@@ -297,8 +297,8 @@ def perceived_error(config, platform, scenario, reference_scale: float = 0.5) ->
     the six channels of RMSE / perception threshold (table A.3), so a channel counts by how far
     its error is from being felt.
     """
-    from ..reference import ReferenceConfig, build_reference
-    from ..vestibular import THRESHOLDS
+    from ...reference import ReferenceConfig, build_reference
+    from ...vestibular import THRESHOLDS
 
     ref = build_reference(_scenario(scenario), ReferenceConfig(scale=reference_scale),
                           dt=config.dt)

@@ -48,10 +48,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import finite_array, positive_float, positive_int
-from ..errors import ConfigError, WorkspaceError
-from ..frames import euler_rate_matrix, rotation_matrix
-from ..vestibular import TILT_RATE_LIMITS
+from ..._validate import finite_array, positive_float, positive_int
+from ...errors import ConfigError, WorkspaceError
+from ...frames import euler_rate_matrix, rotation_matrix
+from ...vestibular import TILT_RATE_LIMITS
 
 __all__ = [
     "AttitudeBounds",
@@ -500,7 +500,7 @@ def print_eye_box(platform=None, attitude: AttitudeBounds | None = None, **kwarg
     ...
     """
     if platform is None:
-        from ..platform import StewartPlatform
+        from ...platform import StewartPlatform
 
         platform = StewartPlatform.preset("davsi")
     kwargs.setdefault("margin", DEFAULT_MARGIN)

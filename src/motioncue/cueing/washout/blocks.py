@@ -13,13 +13,14 @@ import math
 
 import numpy as np
 
-from .. import frames
-from .._validate import positive_float
-from ..errors import ConfigError
-from ..lti import tf_to_ss
+from ... import frames
+from ..._validate import choice, positive_float
+from ...errors import ConfigError
+from ...lti import tf_to_ss
 
 __all__ = [
     "per_axis",
+    "check_sampling",
     "default_tilt_rate_limits",
     "highpass_den",
     "translational_highpass",
@@ -54,9 +55,18 @@ def per_axis(owner: str, name: str, value, n: int, *, unit: str = "",
                  for i, v in enumerate(items))
 
 
+def check_sampling(config, owner: str) -> None:
+    """Check and set the fields every washout config has: ``dt`` [s] > 0, ``method`` ("tustin"
+    or "zoh") and a non-empty ``name`` (the frozen ``config`` is updated in place)."""
+    object.__setattr__(config, "dt", positive_float(f"{owner}.dt", config.dt, unit="s"))
+    choice(f"{owner}.method", config.method, ("tustin", "zoh"))
+    if not isinstance(config.name, str) or not config.name:
+        raise ConfigError(f"{owner}.name", config.name, "a non-empty string")
+
+
 def default_tilt_rate_limits() -> tuple[float, float]:
     """Tilt-rate limits ``(x -> pitch, y -> roll)`` [rad/s] from the vestibular module (Table 1)."""
-    from ..vestibular import TILT_RATE_LIMITS
+    from ...vestibular import TILT_RATE_LIMITS
 
     return (TILT_RATE_LIMITS.pitch, TILT_RATE_LIMITS.roll)
 

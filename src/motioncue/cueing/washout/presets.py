@@ -13,9 +13,10 @@ import dataclasses
 import math
 from typing import Any
 
-from ..errors import ConfigError
+from ...errors import ConfigError
 
-__all__ = ["CLASSICAL_PRESETS", "OPTIMAL_PRESETS", "ADAPTIVE_PRESETS", "DAVSI_GAINS", "parameters"]
+__all__ = ["CLASSICAL_PRESETS", "OPTIMAL_PRESETS", "ADAPTIVE_PRESETS", "DAVSI_GAINS", "parameters",
+           "build"]
 
 
 #: Gains of the "davsi" presets: just below what tune() finds on the built-in "lap" (the binding
@@ -43,7 +44,7 @@ def _classical_sets() -> dict[str, dict[str, Any]]:
             lp_frequency=None, lp_damping=(1.0, 1.0),
         ),
         # Chosen by us for the "davsi" platform (docs/platforms.md) with the thesis' scaling K = 0.5,
-        # by running motioncue.cueing.tuning.tune() on the built-in scenarios: break
+        # by running motioncue.cueing.washout.tuning.tune() on the built-in scenarios: break
         # frequencies a little above "reid_nahon" in heave, a faster rotational washout and a
         # 12 deg tilt bound leave room for the onset cues on DAVSi's +-0.5 m stroke. The gain
         # is the largest that keeps every leg of every built-in scenario inside
@@ -146,6 +147,18 @@ def parameters(kind: str, name: str) -> dict[str, Any]:
     if name not in sets:
         raise ConfigError(f"{kind}.preset", name, "one of " + ", ".join(repr(n) for n in sets))
     return copy.deepcopy(sets[name])
+
+
+def build(cls, name: str, overrides: dict, mode_class=None, modes=()):
+    """``cls(**parameters(cls.__name__, name))`` with ``overrides``: what every filter's
+    ``Config.preset(name, **overrides)`` does. Per-mode entries (``modes``), stored as dicts,
+    become ``mode_class`` instances first; an override replaces a whole field."""
+    params = parameters(cls.__name__, name)
+    for key in modes:
+        if isinstance(params.get(key), dict):
+            params[key] = mode_class(**params[key])
+    params.update(overrides)
+    return cls(**params)
 
 
 def replace(config, **changes):

@@ -1,7 +1,7 @@
 """The QP of the linear MPC: its structure, input blocking, exact splitting and condensing.
 
-Shared by :mod:`motioncue.cueing.lmpc` (which builds the QP of thesis C.37 from its cueing
-model and eye box) and :mod:`motioncue.cueing.lmpc_solvers` (the back ends that solve it);
+Shared by :mod:`motioncue.cueing.lmpc.controller` (which builds the QP of thesis C.37 from its cueing
+model and eye box) and :mod:`motioncue.cueing.lmpc.solvers` (the back ends that solve it);
 it imports neither. The names are re-exported by :mod:`motioncue.cueing.lmpc`.
 """
 
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import positive_int
-from ..errors import ConfigError
+from ..._validate import positive_int
+from ...errors import ConfigError
 
 __all__ = ["blocking_matrix", "block_lengths", "QPStructure", "split_qp", "condensed_qp"]
 

@@ -12,16 +12,17 @@ from __future__ import annotations
 import contextlib
 import io
 import time
+from importlib import resources
 from string import Template
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._acados import SolverStatus
-from .lmpc_qp import QPStructure, condensed_qp, split_qp
+from ..._acados import QPWarmStart, SolverStatus
+from .qp import QPStructure, condensed_qp, split_qp
 
 if TYPE_CHECKING:  # annotations only: lmpc imports this module
-    from .lmpc import LinearMPCConfig
+    from .config import LinearMPCConfig
 
 
 def _lifted(qp: QPStructure):
@@ -53,58 +54,29 @@ def _lifted(qp: QPStructure):
 # --------------------------------------------------------------------------- QP solvers
 
 
-_IO_C = r"""/* motioncue LinearMPC: one call per step sets x0 and every stage's yref, solves, reads u. */
-#include "lmpc_io.h"
+#: The C hook's sources: package data in ``csrc/``, ``string.Template``s with ``${name}`` and
+#: ``${NAME}`` (the solver's name), read with :mod:`importlib.resources`.
+IO_FILES = ("lmpc_io.c", "lmpc_io.h")
 
-int custom_update_init_function(${name}_solver_capsule* capsule) { (void)capsule; return 0; }
-int custom_update_terminate_function(${name}_solver_capsule* capsule) { (void)capsule; return 0; }
 
-/* data = [x0 (NX) | yref (N NY) | yref_e (NY) | u (N NU, out) | status, qp_iter (out)] */
-int custom_update_function(${name}_solver_capsule* capsule, double* data, int data_len)
-{
-    ocp_nlp_config *config = ${name}_acados_get_nlp_config(capsule);
-    ocp_nlp_dims *dims = ${name}_acados_get_nlp_dims(capsule);
-    ocp_nlp_in *in = ${name}_acados_get_nlp_in(capsule);
-    ocp_nlp_out *out = ${name}_acados_get_nlp_out(capsule);
-    const int N = ${NAME}_N, NX = ${NAME}_NX, NU = ${NAME}_NU, NY = ${NAME}_NY;
-    if (data_len < NX + (N + 1) * NY + N * NU + 2) return 1;
-    double *yref = data + NX, *u = data + NX + (N + 1) * NY;
-    ocp_nlp_constraints_model_set(config, dims, in, 0, "lbx", data);
-    ocp_nlp_constraints_model_set(config, dims, in, 0, "ubx", data);
-    for (int j = 0; j <= N; j++)
-        ocp_nlp_cost_model_set(config, dims, in, j, "yref", yref + j * NY);
-    int status = ${name}_acados_solve(capsule);
-    for (int j = 0; j < N; j++)
-        ocp_nlp_out_get(config, dims, out, j, "u", u + j * NU);
-    int iter = 0;
-    ocp_nlp_get(config, ${name}_acados_get_nlp_solver(capsule), "qp_iter", &iter);
-    u[N * NU] = (double) status;
-    u[N * NU + 1] = (double) iter;
-    return status;
-}
-"""
-_IO_H = r"""#ifndef LMPC_IO_H_
-#define LMPC_IO_H_
-#include "acados_solver_${name}.h"
-int custom_update_init_function(${name}_solver_capsule* capsule);
-int custom_update_function(${name}_solver_capsule* capsule, double* data, int data_len);
-int custom_update_terminate_function(${name}_solver_capsule* capsule);
-#endif
-"""
+def io_source(name: str) -> str:
+    """The text of the C hook file ``name`` (one of :data:`IO_FILES`)."""
+    return resources.files(__package__).joinpath("csrc", name).read_text(encoding="utf-8")
 
 
 class _AcadosQP:
     """acados SQP_RTI + HPIPM on the lifted-stage QP; structure compiled once, data set here.
 
-    The per-step data go through acados' ``custom_update`` hook: a small C function (above)
-    compiled into the solver sets x0 and all yref, solves and copies the plan out in one call;
+    The per-step data go through acados' ``custom_update`` hook: a small C function
+    (``csrc/lmpc_io.c``) compiled into the solver sets x0 and all yref, solves and copies the
+    plan out in one call;
     ``AcadosOcpSolver.set/get`` would cost about 10 us per call, 100+ calls per step.
     """
 
     def __init__(self, qp: QPStructure, config: LinearMPCConfig):
         from ctypes import c_int, c_void_p
 
-        from .. import _acados
+        from ... import _acados
 
         at = _acados.load()
         blocks = _lifted(qp)
@@ -116,8 +88,9 @@ class _AcadosQP:
                     qp_max_iter=config.qp_max_iter, cond_N=config.qp_cond_N,
                     qp_solver=config.acados_qp_solver)
         # bump the tag when _describe changes; the C hook's text is hashed as it is
+        sources = {fname: io_source(fname) for fname in IO_FILES}
         key = _acados.config_hash("lmpc-acados-3", nx, nu, ny, ng, nz, nc, self.n, opts,
-                                  _IO_C, _IO_H)
+                                  *sources.values())
         name = f"lmpc_{key}"
         export = _acados.cache_dir() / name
         ocp = self._describe(at, name, nx, nu, ny, ng, nz, nc, self.n, config)
@@ -125,7 +98,7 @@ class _AcadosQP:
         built = (export / ".built").is_file()
         if not built:
             export.mkdir(parents=True, exist_ok=True)
-            for fname, text in (("lmpc_io.c", _IO_C), ("lmpc_io.h", _IO_H)):
+            for fname, text in sources.items():
                 (export / fname).write_text(Template(text).substitute(name=name, NAME=name.upper()))
         # acados prints build logs and an OpenMP note on stdout; keep the caller's output clean.
         with contextlib.redirect_stdout(io.StringIO()):
@@ -191,7 +164,7 @@ class _AcadosQP:
         o.hessian_approx = "GAUSS_NEWTON"
         o.hpipm_mode = config.hpipm_mode
         o.qp_solver_iter_max = config.qp_max_iter
-        o.qp_solver_warm_start = 1
+        o.qp_solver_warm_start = QPWarmStart.PRIMAL
         if config.qp_cond_N is not None:
             o.qp_solver_cond_N = min(config.qp_cond_N, n_stages)
         for tol in ("stat", "eq", "ineq", "comp"):
