@@ -12,9 +12,15 @@ import json
 import sys
 from pathlib import Path
 
+from .cueing.registry import names as mca_names
 from .errors import MotioncueError
 
-MCA_NAMES = ("null", "direct", "classical", "optimal", "adaptive", "lmpc", "nmpc", "oracle")
+
+def __getattr__(name: str):
+    # MCA_NAMES: read from the MCA registry at each use, so a register()ed MCA is a choice
+    if name == "MCA_NAMES":
+        return mca_names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -49,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run one MCA on a scenario; writes result, indicators and plots")
     run.add_argument("--scenario", required=True, help="built-in scenario name or a CSV/Parquet recording")
-    run.add_argument("--mca", required=True, choices=MCA_NAMES, help="motion cueing algorithm")
+    run.add_argument("--mca", required=True, choices=mca_names(), help="motion cueing algorithm")
     run.add_argument("--out", default="out/run", help="output directory (default out/run)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     run.add_argument("--preset", default=None, metavar="FILE",
@@ -111,18 +117,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def load_platform(spec: str):
-    """A platform preset by name or from a TOML/YAML file."""
-    from .errors import ConfigError
-    from .platform import StewartPlatform
+    """A platform preset by name or from a TOML/YAML file (``--platform``)."""
+    from .platform import load_platform as load
 
-    path = Path(spec)
-    if path.suffix.lower() in (".toml", ".yaml", ".yml") or path.exists():
-        return StewartPlatform.from_file(path)
-    try:
-        return StewartPlatform.preset(spec)
-    except ConfigError:
-        raise ConfigError("--platform", spec, "a preset name (davsi) or the path of a TOML/YAML "
-                          "platform file") from None
+    return load(spec, field="--platform")
 
 
 # --- checks of the common flags, before any work ----------------------------------------------------
@@ -284,8 +282,8 @@ def _mca_list(text: str) -> tuple[str, ...]:
 
     names = tuple(n.strip() for n in text.split(",") if n.strip())
     for n in names:
-        if n not in MCA_NAMES:
-            raise ConfigError("--mca", n, "one of " + ", ".join(MCA_NAMES))
+        if n not in mca_names():
+            raise ConfigError("--mca", n, "one of " + ", ".join(mca_names()))
     if not names:
         raise ConfigError("--mca", text, "at least one MCA name")
     return names

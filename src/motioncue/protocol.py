@@ -13,9 +13,11 @@ See ``docs/architecture.md`` for frames, units and signs.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+from .errors import ConfigError
 
 __all__ = [
     "Preview",
@@ -23,6 +25,11 @@ __all__ = [
     "PlatformState",
     "PlatformCommand",
     "MotionCueingAlgorithm",
+    "PlatformBound",
+    "Configured",
+    "RealTimeSplit",
+    "built_for",
+    "check_platform",
     "neutral_state",
 ]
 
@@ -163,6 +170,12 @@ class MotionCueingAlgorithm(Protocol):
         Sample time [s].
     horizon : ndarray
         Offsets [s] from now of the preview samples the MCA wants (empty for filters).
+
+    Optional parts, each a protocol of its own that a closed loop checks with ``isinstance``:
+    :class:`PlatformBound` (``platform``: the platform the MCA was built for, which the
+    closed loop must then run), :class:`Configured` (``config``: its settings, kept with the
+    results) and :class:`RealTimeSplit` (``prepare()`` and ``defer_preparation``: work that
+    can wait until the command is sent).
     """
 
     name: str
@@ -177,3 +190,63 @@ class MotionCueingAlgorithm(Protocol):
 
     def diagnostics(self) -> dict[str, float]:
         """Numbers describing the last step (solver status, iterations, parameters)."""
+
+
+@runtime_checkable
+class PlatformBound(Protocol):
+    """An MCA built for one platform (its eye point, leg limits or workspace).
+
+    Attributes
+    ----------
+    platform : StewartPlatform or None
+        The platform the MCA was built (and tuned) for; None: it works on any platform.
+        :func:`check_platform` refuses to run it on another one.
+    """
+
+    platform: Any
+
+
+@runtime_checkable
+class Configured(Protocol):
+    """An MCA with a settings object (a frozen dataclass), saved with the results."""
+
+    config: Any
+
+
+@runtime_checkable
+class RealTimeSplit(Protocol):
+    """An MCA whose step splits into a feedback part and a preparation (the RTI scheme).
+
+    With ``defer_preparation = True`` the MCA's ``step`` returns its command without preparing
+    the next one; the caller runs ``prepare()`` once the command is sent (the real-time server
+    does, after each send), which is the same computation in the same order with less latency.
+    """
+
+    defer_preparation: bool
+
+    def prepare(self) -> None:
+        """Prepare the next step (linearise, condense); a no-op if nothing is pending."""
+
+
+def built_for(mca) -> Any:
+    """The platform ``mca`` was built for (:class:`PlatformBound`), or None."""
+    return mca.platform if isinstance(mca, PlatformBound) else None
+
+
+def check_platform(mca, platform, field: str = "platform") -> None:
+    """Refuse to run ``mca`` on ``platform`` if it was built for another one.
+
+    Two platforms are the same when their geometries are equal (joints, limits, eye point,
+    name).
+
+    Raises
+    ------
+    ConfigError
+        ``field`` with ``platform``'s name, naming the platform the MCA was built for.
+    """
+    built = built_for(mca)
+    if built is None or built is platform or built.geometry == platform.geometry:
+        return
+    raise ConfigError(field, platform.name,
+                      f"the platform the MCA {mca.name!r} was built for, {built.name!r} (build the MCA "
+                      f"for {platform.name!r}, or run it on {built.name!r})")

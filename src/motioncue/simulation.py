@@ -25,7 +25,7 @@ import numpy as np
 from . import __version__, frames, metrics
 from .emulator import EmulatorConfig, LimitEvent, PlatformEmulator
 from .errors import ConfigError, InputDataError
-from .protocol import CueingInput, MotionCueingAlgorithm
+from .protocol import Configured, CueingInput, MotionCueingAlgorithm, built_for, check_platform
 from .reference import Reference, ReferenceConfig, build_reference, prediction
 
 __all__ = ["SimulationResult", "simulate", "eye_point_motion"]
@@ -222,7 +222,9 @@ def simulate(
     mca : MotionCueingAlgorithm
         Any MCA (``reset``/``step``/``diagnostics``).
     platform : StewartPlatform, optional
-        Default: the "davsi" preset.
+        The emulated platform. Default: the one the MCA was built for
+        (:class:`~motioncue.protocol.PlatformBound`), else the "davsi" preset. An MCA built for
+        another platform is refused.
     reference : ReferenceConfig or Reference, optional
         How the reference is made (scale, vestibular set, prediction) or a prebuilt one at
         ``mca.dt``.
@@ -232,12 +234,15 @@ def simulate(
     progress : bool
         Show a progress bar for long runs.
     """
+    if not isinstance(mca, MotionCueingAlgorithm):
+        raise ConfigError("mca", type(mca).__name__, "an object with name, dt, horizon, reset, step, diagnostics")
+    if platform is None:
+        platform = built_for(mca)
     if platform is None:
         from .platform import StewartPlatform
 
         platform = StewartPlatform.preset("davsi")
-    if not isinstance(mca, MotionCueingAlgorithm):
-        raise ConfigError("mca", type(mca).__name__, "an object with name, dt, horizon, reset, step, diagnostics")
+    check_platform(mca, platform)
     dt = float(mca.dt)
     if isinstance(reference, Reference):
         ref = reference
@@ -294,7 +299,7 @@ def simulate(
         "dt": dt,
         "scenario": {"name": getattr(scenario, "name", "scenario"),
                      "parameters": getattr(scenario, "parameters", {})},
-        "mca": {"name": mca.name, "config": _jsonable(getattr(mca, "config", None))},
+        "mca": {"name": mca.name, "config": _jsonable(mca.config if isinstance(mca, Configured) else None)},
         "platform": _jsonable(platform.geometry),
         "reference": _jsonable(ref.config),
         "emulator": _jsonable(emu.config),

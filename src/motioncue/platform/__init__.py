@@ -4,6 +4,7 @@
   parametric :meth:`PlatformGeometry.symmetric` 3-pair layout;
 * :class:`StewartPlatform` (``preset("davsi")``, ``from_file`` / ``to_file``, inverse and
   forward kinematics, Jacobians, workspace) and its :class:`PlatformLimits`;
+  :func:`load_platform` reads a user's choice (a preset name or a platform file);
 * the pure functions behind them in :mod:`.kinematics` (numpy batches and CasADi),
   :mod:`.workspace` and :mod:`.io` (the platform-file format).
 
@@ -14,7 +15,7 @@ IF/PF with x forward, y right, z down; Z-Y-X attitude (:mod:`motioncue.frames`).
 from __future__ import annotations
 
 from .geometry import AXES, PerformanceReference, PlatformGeometry, PlatformLimits
-from .stewart import PRESETS, StewartPlatform
+from .stewart import PRESETS, StewartPlatform, load_platform
 from .workspace import AxisExcursion, ExcursionTable
 
 __all__ = [
@@ -26,4 +27,5 @@ __all__ = [
     "PlatformGeometry",
     "PlatformLimits",
     "StewartPlatform",
+    "load_platform",
 ]

@@ -14,7 +14,7 @@ from . import kinematics, workspace
 from .geometry import PerformanceReference, PlatformGeometry, PlatformLimits
 from .io import read_platform_file, write_platform_file
 
-__all__ = ["StewartPlatform", "PRESETS"]
+__all__ = ["StewartPlatform", "PRESETS", "load_platform"]
 
 #: Built-in platforms: name -> platform file in ``motioncue/data``.
 PRESETS = {"davsi": "davsi.toml", "home150": "home150.toml", "lab400": "lab400.toml"}
@@ -237,3 +237,43 @@ class StewartPlatform:
     def check_reachable(self, pose, margin: float = 0.0) -> None:
         """Raise :class:`~motioncue.errors.WorkspaceError` naming the first leg out of range."""
         workspace.check_reachable(self._geometry, pose, margin)
+
+
+#: File name endings of platform files (anything else is read as a preset name).
+PLATFORM_FILE_SUFFIXES = (".toml", ".yaml", ".yml")
+
+
+def load_platform(spec: str | Path, field: str = "platform") -> StewartPlatform:
+    """A platform by preset name (:data:`PRESETS`) or from a TOML/YAML platform file.
+
+    The one reader of a user's platform choice, used by the CLI (``field="--platform"``), the
+    server and ``motioncue tune``, so all of them accept and refuse the same things.
+
+    Parameters
+    ----------
+    spec : str or Path
+        A preset name, or the path of a platform file (``.toml``, ``.yaml``, ``.yml``, or any
+        existing file).
+    field : str
+        The name of the setting or flag, used in the error message.
+
+    Raises
+    ------
+    ConfigError
+        ``field`` and ``spec`` for an unknown preset or a missing file; a bad field of an
+        existing file is named with the file.
+    """
+    allowed = ("a preset name (" + ", ".join(PRESETS) + ") or the path of a TOML/YAML "
+               "platform file")
+    if not isinstance(spec, (str, Path)) or not str(spec):
+        raise ConfigError(field, spec, allowed)
+    path = Path(spec)
+    if path.exists():
+        if not path.is_file():
+            raise ConfigError(field, str(spec), allowed + " (it is a directory)")
+        return StewartPlatform.from_file(path)
+    if str(spec) in PRESETS:
+        return StewartPlatform.preset(str(spec))
+    if path.suffix.lower() in PLATFORM_FILE_SUFFIXES:
+        raise ConfigError(field, str(spec), allowed + " (no such file)")
+    raise ConfigError(field, str(spec), allowed)

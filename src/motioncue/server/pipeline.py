@@ -34,12 +34,13 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from enum import Enum
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError, ConvergenceError, WorkspaceError
-from ..protocol import CueingInput, PlatformCommand, PlatformState, Preview, neutral_state
+from ..platform import load_platform
+from ..protocol import (CueingInput, PlatformCommand, PlatformState, Preview, RealTimeSplit,
+                        check_platform, neutral_state)
 from ..reference import ReferenceGenerator
 from .config import ServerConfig
 from .formats import make_adapter
@@ -108,16 +109,6 @@ class TickOutput:
     sample_arrival: float | None
 
 
-def load_platform(spec: str):
-    """A platform preset by name, or a TOML/YAML platform file."""
-    from ..platform import StewartPlatform
-
-    path = Path(spec)
-    if path.suffix.lower() in (".toml", ".yaml", ".yml") or path.exists():
-        return StewartPlatform.from_file(path)
-    return StewartPlatform.preset(spec)
-
-
 def build_mca(config: ServerConfig, platform):
     """The MCA named in ``config`` at the server's rate (``cueing.make``)."""
     from ..cueing import make
@@ -138,7 +129,7 @@ def build_mca(config: ServerConfig, platform):
                           f"options the {config.mca!r} MCA accepts ({exc})") from None
     if abs(float(mca.dt) - config.dt) > 1e-12:
         raise ConfigError("rate_hz", config.rate_hz, f"the MCA's rate (its dt is {mca.dt} s)")
-    if hasattr(mca, "defer_preparation") and callable(getattr(mca, "prepare", None)):
+    if isinstance(mca, RealTimeSplit):
         # an RTI MPC prepares the next QP after the command is sent (CueingPipeline.after_send),
         # not before: the same computation in the same order, with less latency
         mca.defer_preparation = True
@@ -165,7 +156,8 @@ class CueingPipeline:
     platform : StewartPlatform, optional
         Default: ``load_platform(config.platform)``.
     mca : MotionCueingAlgorithm, optional
-        Default: :func:`build_mca`. Its ``dt`` must be ``config.dt``.
+        Default: :func:`build_mca`. Its ``dt`` must be ``config.dt``; one built for a platform
+        (:class:`~motioncue.protocol.PlatformBound`) must have been built for ``platform``.
     """
 
     def __init__(self, config: ServerConfig, platform=None, mca=None):
@@ -173,7 +165,8 @@ class CueingPipeline:
         self.dt = dt = config.dt
         self.platform = platform if platform is not None else load_platform(config.platform)
         self.mca = mca if mca is not None else build_mca(config, self.platform)
-        self.horizon = np.asarray(getattr(self.mca, "horizon", np.empty(0)), dtype=float)
+        check_platform(self.mca, self.platform)
+        self.horizon = np.asarray(self.mca.horizon, dtype=float)
         self.adapter = make_adapter(config.input)
         self.reference = ReferenceGenerator(config.reference, dt)
         p = self.platform
@@ -492,10 +485,8 @@ class CueingPipeline:
             return
         self._pending_feedback = None
         self._feedback(cmd)
-        if self._mca_active:
-            prepare = getattr(self.mca, "prepare", None)
-            if callable(prepare):
-                prepare()
+        if self._mca_active and isinstance(self.mca, RealTimeSplit):
+            self.mca.prepare()
 
     # ================================================================== tick parts
     def _step_mca(self, sample: Sample):

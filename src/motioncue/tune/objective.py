@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import ConfigError, MotioncueError
 from ..cueing.search_space import SearchSpace
+from ..platform import load_platform
 
 __all__ = ["ObjectiveWeights", "TuneProblem", "Infeasible", "prepare", "evaluate", "drive_score",
            "build_mca", "base_config", "load_platform", "CHANNELS"]
@@ -105,18 +106,6 @@ class Infeasible(MotioncueError):
 _DRIVES: dict[tuple, Any] = {}
 _BASES: dict[tuple, Any] = {}
 _NULLS: dict[tuple, tuple[float, ...]] = {}
-
-
-def load_platform(spec: str):
-    """A platform preset by name or from a TOML/YAML file."""
-    from pathlib import Path
-
-    from ..platform import StewartPlatform
-
-    path = Path(spec)
-    if path.suffix.lower() in (".toml", ".yaml", ".yml") or path.exists():
-        return StewartPlatform.from_file(path)
-    return StewartPlatform.preset(spec)
 
 
 def _drive(problem: TuneProblem, source: str):
