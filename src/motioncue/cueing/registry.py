@@ -26,8 +26,9 @@ _BUILDERS: dict[str, Callable[..., Any]] = {}
 def register(name: str, *, realtime: bool = True):
     """Decorator: ``builder(platform, dt, scenario, reference, **options) -> MCA``.
 
-    ``name`` becomes one of :func:`names` (for :func:`make`, the CLI and the server);
-    ``realtime=False`` marks an MCA that needs the whole drive beforehand (offline only).
+    ``name`` becomes one of :func:`names` (for :func:`make`, the CLI and the server); a
+    built-in name is replaced. ``realtime=False`` marks an MCA that needs the whole drive
+    beforehand (offline only: the server refuses it).
     """
     if not isinstance(name, str) or not name.isidentifier():
         from ..errors import ConfigError
@@ -35,6 +36,8 @@ def register(name: str, *, realtime: bool = True):
         raise ConfigError("name", name, "an MCA name made of letters, digits and _")
 
     def deco(fn):
+        if name in _BUILDERS and fn.__module__ == f"{__package__}.builders":
+            return fn  # the built-in builders load late: a user's replacement made before stays
         _BUILDERS[name] = fn
         if realtime:
             _OFFLINE.discard(name)

@@ -16,6 +16,7 @@ import math
 from dataclasses import asdict, dataclass, field, replace
 from typing import Literal
 
+from ..._acados import QPWarmStart, RiccatiAlgorithm
 from ..._validate import choice, finite_float, positive_float, positive_int
 from ...errors import ConfigError
 
@@ -263,10 +264,12 @@ class SolverOptions:
     qp_tol: float | None = 1e-4
     """Tolerance of every QP residual (stationarity, equality, inequality, complementarity);
     None keeps the HPIPM mode's own."""
-    qp_warm_start: int = 1
-    """HPIPM warm start: 0 cold, 1 primal, 2 primal and dual."""
-    qp_ric_alg: int = 1
-    """HPIPM Riccati recursion: 0 classical, 1 square-root."""
+    qp_warm_start: QPWarmStart = QPWarmStart.PRIMAL
+    """HPIPM warm start (:class:`~motioncue._acados.QPWarmStart`; the integers 0 cold, 1 primal,
+    2 primal and dual, or the names, are converted)."""
+    qp_ric_alg: RiccatiAlgorithm = RiccatiAlgorithm.SQUARE_ROOT
+    """HPIPM Riccati recursion (:class:`~motioncue._acados.RiccatiAlgorithm`; 0 classical and
+    1 square-root, or the names, are converted)."""
     levenberg_marquardt: float = 1e-4
     """Levenberg-Marquardt regularisation added to the Gauss-Newton Hessian (Table D.1)."""
     warm_start: WarmStart = "shift"
@@ -300,10 +303,10 @@ class SolverOptions:
         positive_int("solver.qp_iter_max", self.qp_iter_max)
         if self.qp_tol is not None:
             positive_float("solver.qp_tol", self.qp_tol)
-        if self.qp_ric_alg not in (0, 1):
-            raise ConfigError("solver.qp_ric_alg", self.qp_ric_alg, "0 or 1")
-        if self.qp_warm_start not in (0, 1, 2):
-            raise ConfigError("solver.qp_warm_start", self.qp_warm_start, "0, 1 or 2")
+        object.__setattr__(self, "qp_ric_alg",
+                           RiccatiAlgorithm.coerce("solver.qp_ric_alg", self.qp_ric_alg))
+        object.__setattr__(self, "qp_warm_start",
+                           QPWarmStart.coerce("solver.qp_warm_start", self.qp_warm_start))
         positive_float("solver.levenberg_marquardt", self.levenberg_marquardt, allow_zero=True)
         choice("solver.warm_start", self.warm_start, ("shift", "keep"))
         if not isinstance(self.correct_reference, bool):

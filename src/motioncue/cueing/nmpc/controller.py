@@ -45,6 +45,7 @@ import time
 
 import numpy as np
 
+from ..._acados import SolverStatus
 from ...errors import ConfigError
 from ...protocol import CueingInput, PlatformCommand, PlatformState
 from .config import NMPCConfig
@@ -193,9 +194,9 @@ class NonlinearMPC:
         u0 = None
         if measured_ok and ref_ok:
             status, u, (qp_status, qp_iter) = self._solve(x0, perceived)
-            if status == 0 and u is not None and np.all(np.isfinite(u)):
+            if status == SolverStatus.SUCCESS and u is not None and np.all(np.isfinite(u)):
                 u0 = u.copy()
-            if qp_status == 2:
+            if qp_status == SolverStatus.MAXITER:
                 self.counters["qp_maxiter"] += 1
         if not measured_ok:
             self.counters["invalid_measurement"] += 1
@@ -299,7 +300,7 @@ class NonlinearMPC:
             # advanced step: the QP was solved at the prediction; move along its tangent
             status, qp = self._advanced
             self._advanced = None
-            if status != 0:
+            if status != SolverStatus.SUCCESS:
                 return status, None, qp
             ref = perceived if cfg.solver.correct_reference else None
             u = self._project(x0, s.feedback_sensitivity(x0 - self._x_adv, ref))

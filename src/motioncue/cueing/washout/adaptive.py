@@ -44,8 +44,9 @@ from ..._validate import positive_float
 from ...errors import ConfigError, InputDataError
 from ...lti import DiscreteLTI, Method
 from ...protocol import CueingInput, PlatformCommand, PlatformState
-from .blocks import (block_diag_ss as _block_diag_ss, check_sampling, clip as _clip,
-                     default_tilt_rate_limits, highpass_den, per_axis, simo_ss, tilt_target as _tilt_target)
+from .blocks import (bind, block_diag_ss as _block_diag_ss, check_sampling, clip as _clip,
+                     default_tilt_rate_limits, highpass_den, per_axis, simo_ss,
+                     tilt_target as _tilt_target)
 
 __all__ = ["AdaptiveModeParams", "AdaptiveConfig", "AdaptiveWashout", "MODES"]
 
@@ -196,9 +197,7 @@ class AdaptiveWashout:
     config : AdaptiveConfig, optional
         Parameters; default ``AdaptiveConfig.preset("davsi")``.
     platform : StewartPlatform, optional
-        The platform the parameters were fitted to (``make`` sets it), declared as
-        :class:`~motioncue.protocol.PlatformBound` so that it is not run on another one; None:
-        not tied to a platform.
+        The platform it was fitted to (``make`` sets it; :class:`~motioncue.protocol.PlatformBound`).
 
     Notes
     -----
@@ -210,12 +209,7 @@ class AdaptiveWashout:
     _R_MODES = ("roll_sway", "pitch_surge", "yaw")  # rotation axes roll, pitch, yaw
 
     def __init__(self, config: AdaptiveConfig | None = None, platform=None):
-        self.platform = platform
-        self.config = config if config is not None else AdaptiveConfig.preset("davsi")
-        if not isinstance(self.config, AdaptiveConfig):
-            raise ConfigError("config", self.config, "an AdaptiveConfig")
-        c = self.config
-        self.name, self.dt, self.horizon = c.name, c.dt, np.empty(0)
+        c = bind(self, config, AdaptiveConfig, platform)
         tp = [getattr(c, m) for m in self._T_MODES]
         rp = [getattr(c, m) for m in self._R_MODES]
         t_ss = _block_diag_ss([_translational_ss(p) for p in tp])

@@ -21,6 +21,7 @@ from ...lti import tf_to_ss
 __all__ = [
     "per_axis",
     "check_sampling",
+    "bind",
     "default_tilt_rate_limits",
     "highpass_den",
     "translational_highpass",
@@ -62,6 +63,20 @@ def check_sampling(config, owner: str) -> None:
     choice(f"{owner}.method", config.method, ("tustin", "zoh"))
     if not isinstance(config.name, str) or not config.name:
         raise ConfigError(f"{owner}.name", config.name, "a non-empty string")
+
+
+def bind(mca, config, config_class, platform):
+    """Set what every washout MCA holds: its ``config`` (default ``config_class.preset("davsi")``,
+    refused if of another class), the ``platform`` it was fitted to (or None), and the
+    protocol's ``name``, ``dt`` and ``horizon`` (empty: filters want no preview). Returns the
+    config."""
+    config = config_class.preset("davsi") if config is None else config
+    if not isinstance(config, config_class):
+        article = "an" if config_class.__name__[0] in "AEIOU" else "a"
+        raise ConfigError("config", config, f"{article} {config_class.__name__}")
+    mca.config, mca.platform = config, platform
+    mca.name, mca.dt, mca.horizon = config.name, config.dt, np.empty(0)
+    return config
 
 
 def default_tilt_rate_limits() -> tuple[float, float]:

@@ -42,9 +42,9 @@ from ...errors import ConfigError, InputDataError
 from ...lti import DiscreteLTI, Method, tf_to_ss
 from ...protocol import CueingInput, PlatformCommand, PlatformState
 # the shared filter pieces live in blocks.py; the public ones stay importable from here
-from .blocks import (block_diag_ss as _block_diag_ss, check_sampling, clip as _clip,
-                     default_tilt_rate_limits, highpass_den, limited_rate as _limited_rate, per_axis, simo_ss,
-                     specific_force_from_tilt, tilt_from_specific_force,
+from .blocks import (bind, block_diag_ss as _block_diag_ss, check_sampling, clip as _clip,
+                     default_tilt_rate_limits, highpass_den, limited_rate as _limited_rate, per_axis,
+                     simo_ss, specific_force_from_tilt, tilt_from_specific_force,
                      tilt_target as _tilt_target, translational_highpass)
 
 __all__ = [
@@ -229,9 +229,7 @@ class ClassicalWashout:
     config : ClassicalConfig, optional
         Filter parameters; default ``ClassicalConfig.preset("davsi")``.
     platform : StewartPlatform, optional
-        The platform the parameters were fitted to (``make`` sets it), declared as
-        :class:`~motioncue.protocol.PlatformBound` so that it is not run on another one; None:
-        not tied to a platform.
+        The platform it was fitted to (``make`` sets it; :class:`~motioncue.protocol.PlatformBound`).
 
     Notes
     -----
@@ -256,14 +254,7 @@ class ClassicalWashout:
     """
 
     def __init__(self, config: ClassicalConfig | None = None, platform=None):
-        self.platform = platform
-        self.config = config if config is not None else ClassicalConfig.preset("davsi")
-        if not isinstance(self.config, ClassicalConfig):
-            raise ConfigError("config", self.config, "a ClassicalConfig")
-        c = self.config
-        self.name = c.name
-        self.dt = c.dt
-        self.horizon = np.empty(0)
+        c = bind(self, config, ClassicalConfig, platform)
         self._rate_limit = tuple(c.tilt_rate_limit_resolved[::-1])  # (roll, pitch)
         self._accel_limit = (None if c.tilt_accel_limit is None
                              else tuple(c.tilt_accel_limit[::-1]))  # (roll, pitch)

@@ -38,7 +38,7 @@ from ..._validate import choice, positive_float, signal_pair
 from ...errors import ConfigError, InputDataError
 from ...lti import DiscreteLTI, Method
 from ...protocol import CueingInput, PlatformCommand, PlatformState
-from .blocks import check_sampling
+from .blocks import bind, check_sampling
 
 __all__ = ["OptimalModeWeights", "OptimalConfig", "ModeDesign", "design_mode", "design",
            "MODES", "OptimalWashout", "are_residual"]
@@ -371,9 +371,7 @@ class OptimalWashout:
     config : OptimalConfig, optional
         Weights; default ``OptimalConfig.preset("davsi")``.
     platform : StewartPlatform, optional
-        The platform the parameters were fitted to (``make`` sets it), declared as
-        :class:`~motioncue.protocol.PlatformBound` so that it is not run on another one; None:
-        not tied to a platform.
+        The platform it was fitted to (``make`` sets it; :class:`~motioncue.protocol.PlatformBound`).
 
     Notes
     -----
@@ -384,12 +382,7 @@ class OptimalWashout:
     """
 
     def __init__(self, config: OptimalConfig | None = None, platform=None):
-        self.platform = platform
-        self.config = config if config is not None else OptimalConfig.preset("davsi")
-        if not isinstance(self.config, OptimalConfig):
-            raise ConfigError("config", self.config, "an OptimalConfig")
-        c = self.config
-        self.name, self.dt, self.horizon = c.name, c.dt, np.empty(0)
+        c = bind(self, config, OptimalConfig, platform)
         self.designs = design(c)
         blocks = [self.designs[m].W for m in MODES]
         A = scipy.linalg.block_diag(*[b[0] for b in blocks])
@@ -470,8 +463,10 @@ def search_space():
     from ..search_space import mode_washout_space
 
     return mode_washout_space("optimal", (0.05, 1.2), tilt=(
-        ("q_specific_force", 0.1, 1000.0, "perceived specific-force error weight, tilt modes [1/(m/s^2)^2]"),
-        ("q_angular_velocity", 1.0, 1e5, "perceived angular-velocity error weight, tilt modes [1/(rad/s)^2]"),
+        ("q_specific_force", 0.1, 1000.0,
+         "perceived specific-force error weight, tilt modes [1/(m/s^2)^2]"),
+        ("q_angular_velocity", 1.0, 1e5,
+         "perceived angular-velocity error weight, tilt modes [1/(rad/s)^2]"),
         ("r_position", 0.01, 100.0, "platform position weight, tilt modes [1/m^2]"),
         ("r_velocity", 0.01, 100.0, "platform velocity weight, tilt modes [1/(m/s)^2]"),
     ), heave=(
