@@ -18,10 +18,12 @@ import numpy as np
 import pytest
 
 from motioncue.platform import StewartPlatform
-from motioncue.server.config import ControlConfig, ServerConfig
+from motioncue.server.config import ControlConfig
 from motioncue.server.loop import MotionServer
 from motioncue.server.packets import Control, Status, encode_control
 from motioncue.server.testing import CommandReceiver
+
+from server_helpers import server_config
 
 HAS_AUTH = any(f.name == "token_file" for f in dataclasses.fields(ControlConfig))
 
@@ -32,15 +34,12 @@ def platform():
 
 
 def config(rx_port, tmp_path, mode="realtime", **control):
-    d = {"mca": "null", "mode": mode, "input": {"port": 0}, "output": {"port": rx_port},
-         "control": {"port": 0, **control}, "status": {"http_port": 0, "log_interval": 0.0},
-         "safety": {"min_ramp_time": 0.3, "ramp_velocity_fraction": 1.0,
-                    "ramp_acceleration_fraction": 1.0, "estop_park_velocity_fraction": 1.0}}
     if HAS_AUTH:
-        d["control"]["token_file"] = str(tmp_path / "state" / "token")
+        control = {**control, "token_file": str(tmp_path / "state" / "token")}
     else:  # main before the fix: no such keys (the tests then show the old behaviour)
-        d["control"] = {"port": 0}
-    return ServerConfig.from_dict(d)
+        control = {}
+    return server_config(rx_port, mode=mode, control=control,
+                         safety={"min_ramp_time": 0.3, "estop_park_velocity_fraction": 1.0})
 
 
 class Rig:

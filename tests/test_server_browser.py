@@ -14,10 +14,12 @@ import time
 import pytest
 
 from motioncue.platform import StewartPlatform
-from motioncue.server.config import ControlConfig, ServerConfig
+from motioncue.server.config import ControlConfig
 from motioncue.server.loop import MotionServer
 from motioncue.server.packets import Status
 from motioncue.server.testing import CommandReceiver
+
+from server_helpers import server_config
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed "
@@ -96,13 +98,10 @@ def run_chromium(url: str, profile) -> str:
 @pytest.fixture
 def rig(tmp_path):
     rx = CommandReceiver()
-    d = {"mca": "null", "mode": "realtime", "input": {"port": 0}, "output": {"port": rx.port},
-         "control": {"port": 0}, "status": {"http_port": 0, "log_interval": 0.0},
-         "safety": {"min_ramp_time": 0.3, "ramp_velocity_fraction": 1.0,
-                    "ramp_acceleration_fraction": 1.0, "estop_park_velocity_fraction": 1.0}}
-    if HAS_AUTH:
-        d["control"]["token_file"] = str(tmp_path / "token")
-    server = MotionServer(ServerConfig.from_dict(d), platform=StewartPlatform.preset("davsi"))
+    control = {"token_file": str(tmp_path / "token")} if HAS_AUTH else {}
+    cfg = server_config(rx.port, mode="realtime", control=control,
+                        safety={"min_ramp_time": 0.3, "estop_park_velocity_fraction": 1.0})
+    server = MotionServer(cfg, platform=StewartPlatform.preset("davsi"))
     server.start()
     assert rx.wait_for(lambda pk: any(p.status & Status.WAITING for p in pk), 10.0)
     yield server, rx

@@ -22,6 +22,8 @@ from motioncue.server.packets import DROP_REASONS, Control, Status, encode_contr
 from motioncue.server.testing import CommandReceiver, PacedSender, float32_leg_bound, scenario_packets
 from motioncue.simulation import simulate
 
+import server_helpers
+
 DT = 0.01
 START = 250  # slalom's weave starts at 2.5 s
 
@@ -45,28 +47,14 @@ def platform():
     return StewartPlatform.preset("davsi")
 
 
-class Slice:
+def Slice(n):  # noqa: N802  (reads as the scenario it stands for)
     """Samples START:START+n of the slalom, re-timed to start at 0."""
-
-    def __init__(self, n):
-        sc = scenarios.get("slalom")
-        self.t = np.arange(n) * sc.dt
-        self.f, self.omega = sc.f[START:START + n], sc.omega[START:START + n]
-        self.attitude = sc.attitude[START:START + n]
-        self.name, self.parameters, self.dt = "slalom", {}, sc.dt
+    return server_helpers.Slice(START, n)
 
 
 def server_config(rx_port, **kw):
-    d = {"mca": "null", "mode": "lockstep", "input": {"port": 0}, "output": {"port": rx_port},
-         "control": {"port": 0}, "status": {"http_port": 0, "log_interval": 0.0},
-         "safety": {"min_ramp_time": 0.5, "ramp_velocity_fraction": 1.0,
-                    "ramp_acceleration_fraction": 1.0, "watchdog_timeout": 2.0, "fade_in": False}}
-    for key, value in kw.items():
-        if isinstance(value, dict):
-            d.setdefault(key, {}).update(value)
-        else:
-            d[key] = value
-    return ServerConfig.from_dict(d)
+    return server_helpers.server_config(rx_port, **server_helpers.merged(
+        {"mode": "lockstep", "safety": {"watchdog_timeout": 2.0, "fade_in": False}}, kw))
 
 
 def has(status, flag):

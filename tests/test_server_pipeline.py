@@ -15,6 +15,8 @@ from motioncue.server.packets import Control, Status, encode_native
 from motioncue.server.pipeline import CueingPipeline, Phase
 from motioncue.simulation import simulate
 
+from server_helpers import Slice, server_config
+
 DT = 0.01
 
 
@@ -34,23 +36,13 @@ def slalom():
     return scenarios.get("slalom")
 
 
-class Slice:
-    """Samples ``start:start+n`` of a scenario, re-timed to start at 0, as simulate() wants it."""
-
-    def __init__(self, sc, n, start=0):
-        self.t = np.arange(n) * sc.dt
-        self.f, self.omega = sc.f[start:start + n], sc.omega[start:start + n]
-        self.attitude = None if sc.attitude is None else sc.attitude[start:start + n]
-        self.name, self.parameters, self.dt = sc.name, {}, sc.dt
 
 
 def config(**safety):
     # short ramps keep the file fast; the default fractions are tested in test_server_loop.py
-    base = {"min_ramp_time": 0.5, "washout_time": 1.0, "crossfade_time": 0.5, "watchdog_timeout": 0.05,
-            "ramp_velocity_fraction": 1.0, "ramp_acceleration_fraction": 1.0,
-            "estop_park_velocity_fraction": 1.0}
-    base.update(safety)
-    return ServerConfig.from_dict({"mca": "null", "mode": "lockstep", "safety": base})
+    return server_config(mode="lockstep", safety={
+        "washout_time": 1.0, "crossfade_time": 0.5, "watchdog_timeout": 0.05,
+        "estop_park_velocity_fraction": 1.0, **safety})
 
 
 class Driver:
@@ -94,7 +86,7 @@ def assert_within_limits(pipe, legs, v_max=None, a_max=None):
 def test_cueing_ticks_equal_simulate(platform, slalom, name, n):
     """The MPCs also check the online preview (constant prediction) and, for the NMPC, that
     deferring its preparation phase until after the send changes nothing."""
-    sc = Slice(slalom, n, start=250)
+    sc = Slice(250, n, slalom)
     if name in ("lmpc", "nmpc"):
         from motioncue.server.pipeline import build_mca
 

@@ -20,12 +20,12 @@ import time
 import numpy as np
 import pytest
 
-from motioncue import scenarios
 from motioncue.platform import StewartPlatform
-from motioncue.server.config import ServerConfig
 from motioncue.server.loop import MotionServer
 from motioncue.server.packets import Control, Status, encode_control
 from motioncue.server.testing import CommandReceiver, scenario_packets
+
+from server_helpers import Slice, merged, server_config
 
 DT = 0.01
 
@@ -56,16 +56,8 @@ def start(server):
 
 
 def config(rx_port, **kw):
-    d = {"mca": "null", "mode": "realtime", "input": {"port": 0}, "output": {"port": rx_port},
-         "control": {"port": 0}, "status": {"http": False, "log_interval": 0.0},
-         "safety": {"min_ramp_time": 0.5, "ramp_velocity_fraction": 1.0,
-                    "ramp_acceleration_fraction": 1.0, "watchdog_timeout": 0.5}}
-    for key, value in kw.items():
-        if isinstance(value, dict):
-            d.setdefault(key, {}).update(value)
-        else:
-            d[key] = value
-    return ServerConfig.from_dict(d)
+    return server_config(rx_port, **merged(
+        {"mode": "realtime", "status": {"http": False}, "safety": {"watchdog_timeout": 0.5}}, kw))
 
 
 def _flood(address, stop, counter, max_seconds=20.0):
@@ -190,12 +182,6 @@ def test_stop_through_the_control_port_under_a_flood_starts_within_two_ticks(pla
 
 
 # ------------------------------------------------------------------ lockstep pacing
-class Slice:
-    def __init__(self, start, n):
-        sc = scenarios.get("slalom")
-        self.t = np.arange(n) * sc.dt
-        self.f, self.omega = sc.f[start:start + n], sc.omega[start:start + n]
-        self.attitude = sc.attitude[start:start + n]
 
 
 def _send_at(address, packets, rate_hz, stop):

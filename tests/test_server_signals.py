@@ -15,21 +15,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motioncue import scenarios
 from motioncue.platform import StewartPlatform
 from motioncue.server.packets import Status
 from motioncue.server.testing import CommandReceiver, PacedSender, free_udp_port, scenario_packets
+
+from server_helpers import Slice
 
 DT = 0.01
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 
-class Slice:
-    def __init__(self, start, n):
-        sc = scenarios.get("slalom")
-        self.t = np.arange(n) * sc.dt
-        self.f, self.omega = sc.f[start:start + n], sc.omega[start:start + n]
-        self.attitude = sc.attitude[start:start + n]
 
 
 @pytest.mark.parametrize("signum", [signal.SIGHUP, signal.SIGQUIT])

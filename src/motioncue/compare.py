@@ -18,7 +18,7 @@ when it ran every MCA's RMSE is also given as a ratio to the oracle's (``oracle_
 
 Fitting (``fit``): with ``"drive"`` (the default, as before) the washout filters are fitted
 to the very drive they are scored on (classical: break frequencies and gain by
-:func:`~motioncue.cueing.tuning.fit_classical`; optimal and adaptive: their gain), the MPCs
+:func:`~motioncue.cueing.washout.tuning.fit_classical`; optimal and adaptive: their gain), the MPCs
 run on their presets; with ``"none"`` every MCA runs on its presets. ``Comparison.config``
 records which MCA was fitted to what.
 """
@@ -35,6 +35,7 @@ from ._validate import choice
 from .metrics import CHANNELS, DEFAULT_MAX_DELAY
 from .reference import ReferenceConfig, build_reference
 from .simulation import SimulationResult, simulate
+from .tables import COLUMNS, format_cell  # noqa: F401  (the report reads them from here too)
 
 __all__ = ["Comparison", "compare", "findings", "oracle_ratios", "fit_descriptions",
            "format_comparison", "DEFAULT_MCAS", "MPC_NAMES", "FITS", "FITTED_MCAS", "ORACLE_BAR"]
@@ -307,33 +308,6 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
                 "scenario_parameters": {k: v for k, v in getattr(scenario, "parameters", {}).items()
                                         if isinstance(v, (int, float, str, bool))}},
     )
-
-
-#: Columns of :func:`format_comparison`: indicator key, header, formatter kind.
-COLUMNS = (
-    ("rmse", "RMSE", "num"),
-    ("cc", "CC", "cc"),
-    ("ed", "ED [s]", "delay"),
-    ("rmse_above", "RMSE>thr", "num"),
-    ("cc_above", "CC>thr", "cc"),
-    ("false", "false [s]", "cue"),
-    ("spurious", "spurious [s]", "cue"),
-    ("missing", "missing [s]", "cue"),
-)
-
-
-def format_cell(track: dict, key: str, kind: str, channel: str | None = None) -> str:
-    """Text of one indicator (rotational RMSE in deg/s when ``channel`` is given, as the text
-    tables and figures show it); an ED on its search bound is marked ``>=`` (or ``<=``)."""
-    from .tables import display_scale, format_number
-
-    value = track.get(key)
-    if channel is not None and isinstance(value, (int, float)):
-        value = value * display_scale(channel, key)
-    text = format_number(value, kind)
-    if key == "ed" and track.get("ed_at_bound") and text != "n/a":
-        text = (">=" if track["ed"] > 0 else "<=") + text
-    return text
 
 
 def format_comparison(comparison: Comparison) -> str:

@@ -7,9 +7,11 @@ from collections.abc import Mapping
 
 from .metrics import CHANNELS
 
-__all__ = ["format_number", "indicator_rows", "format_table", "display_scale", "ROTATIONAL"]
+__all__ = ["format_number", "format_cell", "indicator_rows", "format_table", "display_scale",
+           "ROTATIONAL", "COLUMNS"]
 
-#: Columns of the indicator table: key in the indicators JSON, header, formatter kind.
+#: Columns of the indicator tables (``motioncue run``, the comparison's text table and its HTML
+#: report): key in the indicators JSON, header, formatter kind.
 COLUMNS = (
     ("rmse", "RMSE", "num"),
     ("cc", "CC", "cc"),
@@ -17,6 +19,7 @@ COLUMNS = (
     ("rmse_above", "RMSE>thr", "num"),
     ("cc_above", "CC>thr", "cc"),
     ("false", "false [s]", "cue"),
+    ("spurious", "spurious [s]", "cue"),
     ("missing", "missing [s]", "cue"),
 )
 
@@ -51,14 +54,26 @@ def format_number(value, kind: str = "num") -> str:
     return f"{value:.4f}"
 
 
+def format_cell(track: Mapping, key: str, kind: str, channel: str | None = None) -> str:
+    """Text of one indicator of a channel's ``track`` (rotational RMSE in deg/s when ``channel``
+    is given, as the figures show it; ``n/a`` for a missing or undefined value); an ED on its
+    search bound is marked ``>=`` (or ``<=``)."""
+    value = track.get(key)
+    if channel is not None:
+        value = _scaled(value, display_scale(channel, key))
+    text = format_number(value, kind)
+    if key == "ed" and track.get("ed_at_bound") and text != "n/a":
+        text = (">=" if track["ed"] > 0 else "<=") + text
+    return text
+
+
 def indicator_rows(indicators_by_mca: Mapping[str, Mapping]) -> list[list[str]]:
     """Rows ``[channel, mca, values...]`` for every channel and MCA."""
     rows = []
     for channel in CHANNELS:
         for mca, ind in indicators_by_mca.items():
             track = ind["tracking"][channel]
-            rows.append([channel, mca] + [format_number(_scaled(track[key], display_scale(channel, key)), kind)
-                                          for key, _, kind in COLUMNS])
+            rows.append([channel, mca] + [format_cell(track, key, kind, channel) for key, _, kind in COLUMNS])
     return rows
 
 

@@ -28,9 +28,9 @@ import numpy as np
 from .._validate import positive_float
 from ..errors import ConfigError
 from .scenario import Scenario
-from .sensor import DEFAULT_EYE_OFFSET, eye_offset_tuple, eye_point_signals
+from .sensor import DEFAULT_EYE_OFFSET, eye_offset_tuple, sample_drive
 from .track import gp_circuit
-from .vehicle import HATCHBACK, body_attitude, simulate_lap
+from .vehicle import HATCHBACK, body_attitude, check_drive, simulate_lap
 
 __all__ = ["lap"]
 
@@ -65,19 +65,11 @@ def lap(*, dt: float = 0.01, mu: float = 1.0, grip: float = 0.96, sim_dt: float 
         parameters, the track length and the lap time.
     """
     dt = positive_float("lap.dt", dt, unit="s")
-    mu = positive_float("lap.mu", mu)
-    grip = positive_float("lap.grip", grip)
     sim_dt = positive_float("lap.sim_dt", sim_dt, unit="s")
     power = positive_float("lap.power_kw", power_kw, unit="kW")
-    k_roll = positive_float("lap.roll_gradient_deg_per_g", roll_gradient_deg_per_g,
-                            unit="deg/g", allow_zero=True)
-    k_pitch = positive_float("lap.pitch_gradient_deg_per_g", pitch_gradient_deg_per_g,
-                             unit="deg/g", allow_zero=True)
+    mu, grip, k_roll, k_pitch = check_drive("lap", mu, grip, roll_gradient_deg_per_g,
+                                            pitch_gradient_deg_per_g, grip_min=0.5)
     eye = eye_offset_tuple(eye_offset, "lap.eye_offset")
-    if not 0.3 <= mu <= 1.5:
-        raise ConfigError("lap.mu", mu, "a friction coefficient in [0.3, 1.5]")
-    if not 0.5 <= grip < 1.0:
-        raise ConfigError("lap.grip", grip, "a fraction in [0.5, 1.0)")
     if not 1e-3 <= sim_dt <= 1e-2:
         raise ConfigError("lap.sim_dt", sim_dt, "a step in [0.001, 0.01] s")
     if not sim_dt <= dt <= 0.1:
@@ -96,14 +88,8 @@ def _lap_cached(dt, mu, grip, sim_dt, power_kw, k_roll, k_pitch, eye) -> Scenari
     roll, pitch = body_attitude(trace.t, trace.accel, vehicle)
     attitude = np.column_stack([roll, pitch, trace.yaw])
     t_out = np.arange(int(math.floor(trace.t[-1] / dt + 1e-9)) + 1) * dt
-    f, omega = eye_point_signals(trace.t, trace.position, attitude, eye, t_out=t_out)
-
-    def pick(arr):
-        return np.interp(t_out, trace.t, arr)
-
-    speed = pick(np.hypot(trace.velocity[:, 0], trace.velocity[:, 1]))
-    att_out = np.column_stack([pick(attitude[:, k]) for k in range(3)])
-    pos_out = np.column_stack([pick(trace.position[:, 0]), pick(trace.position[:, 1])])
+    f, omega, att_out, pos_out = sample_drive(trace.t, trace.position, attitude, eye, t_out)
+    speed = np.interp(t_out, trace.t, np.hypot(trace.velocity[:, 0], trace.velocity[:, 1]))
     length = track.total_length
     params = dict(dt=dt, mu=mu, grip=grip, sim_dt=sim_dt, power_kw=power_kw,
                   roll_gradient_deg_per_g=k_roll, pitch_gradient_deg_per_g=k_pitch,

@@ -35,9 +35,9 @@ import numpy as np
 from .._validate import positive_float
 from ..errors import ConfigError
 from .scenario import Scenario
-from .sensor import DEFAULT_EYE_OFFSET, eye_offset_tuple, eye_point_signals
+from .sensor import DEFAULT_EYE_OFFSET, eye_offset_tuple, sample_drive
 from .track import Corner, Straight, Track, _assemble, _pieces
-from .vehicle import HATCHBACK, axle_limits, body_attitude
+from .vehicle import HATCHBACK, axle_limits, body_attitude, check_drive
 
 __all__ = ["random_drive", "random_road", "START_REST", "END_REST", "DRIVE_LAG", "LANE_WIDTH"]
 
@@ -226,22 +226,14 @@ def random_drive(*, seed: int = 0, duration: float = 60.0, dt: float = 0.01, mu:
         raise ConfigError("random.seed", seed, "an integer >= 0")
     duration = positive_float("random.duration", duration, unit="s")
     dt = positive_float("random.dt", dt, unit="s")
-    mu = positive_float("random.mu", mu)
-    grip = positive_float("random.grip", grip)
     vmax = positive_float("random.max_speed_kmh", max_speed_kmh, unit="km/h")
-    k_roll = positive_float("random.roll_gradient_deg_per_g", roll_gradient_deg_per_g,
-                            unit="deg/g", allow_zero=True)
-    k_pitch = positive_float("random.pitch_gradient_deg_per_g", pitch_gradient_deg_per_g,
-                             unit="deg/g", allow_zero=True)
     eye = eye_offset_tuple(eye_offset, "random.eye_offset")
     if not 10.0 <= duration <= 600.0:
         raise ConfigError("random.duration", duration, "a duration in [10, 600] s")
     if not 0.005 <= dt <= 0.1:
         raise ConfigError("random.dt", dt, "a sample time in [0.005, 0.1] s")
-    if not 0.3 <= mu <= 1.5:
-        raise ConfigError("random.mu", mu, "a friction coefficient in [0.3, 1.5]")
-    if not 0.2 <= grip < 1.0:
-        raise ConfigError("random.grip", grip, "a fraction in [0.2, 1.0)")
+    mu, grip, k_roll, k_pitch = check_drive("random", mu, grip, roll_gradient_deg_per_g,
+                                            pitch_gradient_deg_per_g, grip_min=0.2)
     if not 30.0 <= vmax <= 250.0:
         raise ConfigError("random.max_speed_kmh", max_speed_kmh, "a speed in [30, 250] km/h")
     return _drive_cached(int(seed), duration, dt, mu, grip, vmax, k_roll, k_pitch, eye)
@@ -283,14 +275,8 @@ def _drive_cached(seed, duration, dt, mu, grip, vmax_kmh, k_roll, k_pitch, eye) 
     attitude = np.column_stack([roll, pitch, road.heading(dist)])
     position = road.position(dist)
     t_out = np.arange(int(math.floor(duration / dt + 1e-9)) + 1) * dt
-    f, omega = eye_point_signals(t_fine, position, attitude, eye, t_out=t_out)
-
-    def pick(arr):
-        return np.interp(t_out, t_fine, arr)
-
-    att_out = np.column_stack([pick(attitude[:, k]) for k in range(3)])
-    pos_out = np.column_stack([pick(position[:, 0]), pick(position[:, 1])])
-    speed_out = pick(speed)
+    f, omega, att_out, pos_out = sample_drive(t_fine, position, attitude, eye, t_out)
+    speed_out = np.interp(t_out, t_fine, speed)
     used = [seg for seg in segments if seg["s_start"] < s_plan[-1]]
     counts = {k: sum(1 for seg in used if seg["kind"] == k) for k in ("corner", "lane_change")}
     params = dict(seed=seed, duration=duration, dt=dt, mu=mu, grip=grip, max_speed_kmh=vmax_kmh,

@@ -30,7 +30,8 @@ from scipy.interpolate import make_interp_spline
 from ..errors import ConfigError, InputDataError
 from ..frames import GRAVITY, angular_acceleration, angular_velocity, specific_force_at
 
-__all__ = ["DEFAULT_EYE_OFFSET", "eye_point_motion", "eye_point_signals", "eye_offset_tuple"]
+__all__ = ["DEFAULT_EYE_OFFSET", "eye_point_motion", "eye_point_signals", "eye_offset_tuple",
+           "sample_drive"]
 
 #: Eye point relative to the vehicle's centre of gravity in the vehicle frame [m]: 0.1 m
 #: forward, 0.35 m left (left-hand drive), 0.6 m up.
@@ -177,3 +178,34 @@ def eye_point_signals(t, position, attitude, eye_offset=DEFAULT_EYE_OFFSET, *, t
     rates = spline_att.derivative(1)(tq)
     accels = spline_att.derivative(2)(tq)
     return eye_point_motion(angles, rates, accels, accel, eye_offset, g)
+
+
+def sample_drive(t, position, attitude, eye_offset, t_out):
+    """A simulated drive at its output times: the eye point's signals and the body's pose.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        The simulation's sample times [s].
+    position : array_like, shape (n, 2)
+        CoG on the ground (x north, y east) [m].
+    attitude : array_like, shape (n, 3)
+        ``(roll, pitch, yaw)`` [rad].
+    eye_offset : array_like, shape (3,)
+        Eye point relative to the CoG in the vehicle frame [m].
+    t_out : array_like, shape (m,)
+        Output times [s].
+
+    Returns
+    -------
+    f, omega : ndarray, shape (m, 3)
+        :func:`eye_point_signals` at ``t_out``.
+    attitude_out : ndarray, shape (m, 3)
+        The attitude, linearly interpolated at ``t_out`` [rad].
+    position_out : ndarray, shape (m, 2)
+        The ground position, linearly interpolated at ``t_out`` [m].
+    """
+    f, omega = eye_point_signals(t, position, attitude, eye_offset, t_out=t_out)
+    attitude_out = np.column_stack([np.interp(t_out, t, attitude[:, k]) for k in range(3)])
+    position_out = np.column_stack([np.interp(t_out, t, position[:, k]) for k in range(2)])
+    return f, omega, attitude_out, position_out

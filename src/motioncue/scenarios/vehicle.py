@@ -32,7 +32,7 @@ from ..errors import ConfigError
 from ..frames import GRAVITY
 from .track import Track
 
-__all__ = ["VehicleParams", "HATCHBACK", "LapTrace", "speed_profile", "simulate_lap",
+__all__ = ["VehicleParams", "HATCHBACK", "LapTrace", "speed_profile", "simulate_lap", "check_drive",
            "magic_formula", "quasi_static_attitude", "body_attitude", "axle_limits"]
 
 
@@ -142,6 +142,28 @@ class VehicleParams:
 
 #: The default vehicle: a sporty compact hatchback (see :class:`VehicleParams`).
 HATCHBACK = VehicleParams()
+
+
+def check_drive(owner: str, mu, grip, roll_gradient_deg_per_g, pitch_gradient_deg_per_g, *,
+                grip_min: float) -> tuple[float, float, float, float]:
+    """The road and body parameters a simulated drive shares (the lap, the random drive), checked.
+
+    Returns ``(mu, grip, roll gradient, pitch gradient)`` as floats: the friction coefficient
+    in [0.3, 1.5], the used fraction of it in ``[grip_min, 1)`` and the body's roll and pitch
+    per g of acceleration (>= 0) [deg/g]; a bad value raises :class:`ConfigError` naming
+    ``<owner>.<parameter>``.
+    """
+    mu = positive_float(f"{owner}.mu", mu)
+    grip = positive_float(f"{owner}.grip", grip)
+    k_roll = positive_float(f"{owner}.roll_gradient_deg_per_g", roll_gradient_deg_per_g,
+                            unit="deg/g", allow_zero=True)
+    k_pitch = positive_float(f"{owner}.pitch_gradient_deg_per_g", pitch_gradient_deg_per_g,
+                             unit="deg/g", allow_zero=True)
+    if not 0.3 <= mu <= 1.5:
+        raise ConfigError(f"{owner}.mu", mu, "a friction coefficient in [0.3, 1.5]")
+    if not grip_min <= grip < 1.0:
+        raise ConfigError(f"{owner}.grip", grip, f"a fraction in [{grip_min:g}, 1.0)")
+    return mu, grip, k_roll, k_pitch
 
 
 def magic_formula(alpha, fz, peak, stiffness, shape):
