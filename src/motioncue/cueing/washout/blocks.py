@@ -13,13 +13,15 @@ import math
 
 import numpy as np
 
-from .. import frames
-from .._validate import positive_float
-from ..errors import ConfigError
-from ..lti import tf_to_ss
+from ... import frames
+from ..._validate import choice, positive_float
+from ...errors import ConfigError
+from ...lti import tf_to_ss
 
 __all__ = [
     "per_axis",
+    "check_sampling",
+    "bind",
     "default_tilt_rate_limits",
     "highpass_den",
     "translational_highpass",
@@ -54,9 +56,32 @@ def per_axis(owner: str, name: str, value, n: int, *, unit: str = "",
                  for i, v in enumerate(items))
 
 
+def check_sampling(config, owner: str) -> None:
+    """Check and set the fields every washout config has: ``dt`` [s] > 0, ``method`` ("tustin"
+    or "zoh") and a non-empty ``name`` (the frozen ``config`` is updated in place)."""
+    object.__setattr__(config, "dt", positive_float(f"{owner}.dt", config.dt, unit="s"))
+    choice(f"{owner}.method", config.method, ("tustin", "zoh"))
+    if not isinstance(config.name, str) or not config.name:
+        raise ConfigError(f"{owner}.name", config.name, "a non-empty string")
+
+
+def bind(mca, config, config_class, platform):
+    """Set what every washout MCA holds: its ``config`` (default ``config_class.preset("davsi")``,
+    refused if of another class), the ``platform`` it was fitted to (or None), and the
+    protocol's ``name``, ``dt`` and ``horizon`` (empty: filters want no preview). Returns the
+    config."""
+    config = config_class.preset("davsi") if config is None else config
+    if not isinstance(config, config_class):
+        article = "an" if config_class.__name__[0] in "AEIOU" else "a"
+        raise ConfigError("config", config, f"{article} {config_class.__name__}")
+    mca.config, mca.platform = config, platform
+    mca.name, mca.dt, mca.horizon = config.name, config.dt, np.empty(0)
+    return config
+
+
 def default_tilt_rate_limits() -> tuple[float, float]:
     """Tilt-rate limits ``(x -> pitch, y -> roll)`` [rad/s] from the vestibular module (Table 1)."""
-    from ..vestibular import TILT_RATE_LIMITS
+    from ...vestibular import TILT_RATE_LIMITS
 
     return (TILT_RATE_LIMITS.pitch, TILT_RATE_LIMITS.roll)
 
