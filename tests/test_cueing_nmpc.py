@@ -19,6 +19,8 @@ from motioncue.protocol import CueingInput, Preview, neutral_state
 from motioncue.reference import ReferenceConfig
 from motioncue.scenarios import Scenario
 
+from nmpc_helpers import check_constraints
+
 pytestmark = pytest.mark.acados
 
 CHANNELS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
@@ -42,7 +44,8 @@ def coarse_mca(platform):
 
 @pytest.fixture(scope="module")
 def coarse_runs(coarse_mca):
-    """Every built-in maneuver (the lap is in a slow test) with the coarse RTI controller."""
+    """Every built-in maneuver with the coarse RTI controller (the lap, with the default
+    controller a user gets, is in ``test_cueing_nmpc_lap.py``)."""
     return {name: simulate(scenarios.get(name), coarse_mca)
             for name in ("step", "slalom", "slalom2x", "lane_change", "braking")}
 
@@ -266,34 +269,18 @@ def test_rti_closed_loop_tracks_like_the_converged_ipopt_loop(coarse_mca, platfo
 
 
 # ------------------------------------------------------------------------- constraints
-def _check_constraints(res):
-    lo, hi = res.leg_range
-    assert res.legs.min() >= lo and res.legs.max() <= hi
-    bad = {k: v for k, v in res.event_counts().items()
-           if k in ("end_stop", "setpoint_clamped", "velocity_limit")}
-    assert not bad, f"emulator limit events: {bad}"
-    # eq. 40: the planned tilt rate stays below Table 1 at every step (hard bound)
-    assert res.diagnostics["tilt_rate_ratio"].max() <= 1.0 + 1e-6
-    assert res.diagnostics["solver_failures"][-1] == 0
-
-
 @pytest.mark.parametrize("name", ["step", "slalom", "slalom2x", "lane_change", "braking"])
 def test_constraints_hold_on_the_builtin_maneuvers(coarse_runs, name):
-    _check_constraints(coarse_runs[name])
+    check_constraints(coarse_runs[name])
 
 
 def test_constraints_hold_on_the_double_slalom_at_100_hz(default_mca):
     res = simulate(scenarios.get("slalom2x"), default_mca)
-    _check_constraints(res)
+    check_constraints(res)
     # the planned legs keep the configured margin (soft constraint, exact L1 penalty)
     margin = default_mca.config.constraints.leg_margin
     lo, hi = res.leg_range
     assert res.legs.min() >= lo + 0.5 * margin and res.legs.max() <= hi - 0.5 * margin
-
-
-@pytest.mark.slow
-def test_constraints_hold_on_the_lap(coarse_mca):
-    _check_constraints(simulate(scenarios.get("lap"), coarse_mca))
 
 
 # ------------------------------------------------------------------------- adaptive weights

@@ -5,7 +5,8 @@ pitch or surge cue on a lateral drive.
 
 The rates are the emulator's (what the legs really did), not the controller's plan, and the
 rotation the MCA is asked to cue is the reference's scaled vehicle angular velocity, so the
-checks do not depend on how the controller splits its attitude into tilt and rotation.
+checks do not depend on how the controller splits its attitude into tilt and rotation. The same
+checks on the lap are in ``test_cueing_nmpc_lap.py``.
 """
 
 import math
@@ -19,13 +20,10 @@ from motioncue.platform import StewartPlatform
 from motioncue.scenarios import Scenario
 from motioncue.vestibular import TILT_RATE_LIMITS
 
+from nmpc_helpers import SERVO_OVERSHOOT, excess_ratio, nmpc_for
+
 pytestmark = pytest.mark.acados
 
-#: The emulator's servo follows the set-point with a bounded overshoot, and the bound is soft
-#: (the measured rate at the first node can already be past it): 20 % of Table 1 is allowed.
-#: Measured: 3-8 % on the steps, 15 % on the lap with Table 2's weights; before the bound
-#: 2.5 and 4.8 times Table 1 on the steps with Table 2's weights.
-SERVO_OVERSHOOT = 0.20
 G = 9.81
 SCALE = 0.5       # the reference's default scaling K
 
@@ -48,22 +46,10 @@ SURGE = _step("surge_step", 0, 2.0)
 SWAY = _step("sway_step", 1, 3.0)
 
 
-def _mca(platform, weights):
-    if weights == "default":
-        return make("nmpc", platform=platform, dt=0.01)
-    return make("nmpc", platform=platform, dt=0.01, weights=weights)
-
-
 @pytest.fixture(scope="module")
 def runs(platform):
-    return {(w, sc.name): simulate(sc, _mca(platform, w), platform)
+    return {(w, sc.name): simulate(sc, nmpc_for(platform, w), platform)
             for w in ("default", "table2") for sc in (SURGE, SWAY)}
-
-
-def _excess_ratio(res):
-    """max |measured roll/pitch Euler rate - scaled vehicle roll/pitch rate| / Table 1."""
-    excess = res.pose_rate[:, 3:5] - res.series["ref_omega_scaled"][:, 0:2]
-    return float(np.max(np.abs(excess) / TILT_RATE_LIMITS.as_array()[:2]))
 
 
 @pytest.mark.parametrize("weights", ["default", "table2"])
@@ -72,7 +58,7 @@ def test_measured_attitude_rate_beyond_the_vehicle_stays_within_table_1(runs, we
     res = runs[(weights, scenario)]
     # the step really asks for tilt coordination: the platform tilts by degrees
     assert np.rad2deg(np.abs(res.pose[:, 3:5]).max()) > 2.0
-    assert _excess_ratio(res) <= 1.0 + SERVO_OVERSHOOT, _excess_ratio(res)
+    assert excess_ratio(res) <= 1.0 + SERVO_OVERSHOOT, excess_ratio(res)
     assert not res.event_counts()
 
 
@@ -109,14 +95,6 @@ def test_no_roll_lingers_after_a_sway_step(runs):
     late = res.t > 6.0 + back + 2.0
     assert np.rad2deg(np.abs(res.pose[late, 3]).max()) < 1.0, \
         np.rad2deg(np.abs(res.pose[late, 3]).max())
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("weights", ["default", "table2"])
-def test_measured_attitude_rate_on_the_lap_stays_within_table_1(platform, weights):
-    res = simulate(scenarios.get("lap"), _mca(platform, weights), platform)
-    assert _excess_ratio(res) <= 1.0 + SERVO_OVERSHOOT, _excess_ratio(res)
-    assert not res.event_counts()
 
 
 @pytest.fixture(scope="module")
