@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from motioncue.frames import rotation_matrix
+from motioncue.server.formats import BNG1Adapter, NativeAdapter, OutSimAdapter
 from motioncue.server.packets import (
-    BNG1_SIZE, COMMAND_SIZE, CONTROL_SIZE, NATIVE_SIZE, BNG1Adapter, Control, NativeAdapter,
-    OutSimAdapter, PacketDropped, Status, bng1_from_motion, decode_command, decode_control,
+    BNG1_SIZE, COMMAND_SIZE, CONTROL_SIZE, NATIVE_SIZE, Control, PacketDropped, Status, bng1_from_motion, decode_command, decode_control,
     encode_bng1, encode_command, encode_control, encode_native, encode_outsim, outsim_from_motion,
 )
 

@@ -348,7 +348,7 @@ class OracleMCA:
         self.config = {"grid_step": solution.info.get("grid_step_s"),
                        "nmpc": model.config, "status": solution.status,
                        "iterations": solution.iterations, "solve_time_s": solution.solve_time}
-        self._platform = model.platform
+        self.platform = model.platform      # protocol.PlatformBound: checked by simulate
         self._leg_min, self._leg_max = model.leg_min, model.leg_max
         pose, rate = model.pose_of(solution.X)
         self._pose, self._rate = pose, rate
@@ -385,7 +385,7 @@ class OracleMCA:
         return PlatformCommand(pose=pose, pose_rate=rate, pose_accel=accel)
 
     def _legs_ok(self, pose) -> bool:
-        legs = self._platform.leg_lengths(pose)
+        legs = self.platform.leg_lengths(pose)
         return bool(np.all(legs >= self._leg_min) and np.all(legs <= self._leg_max))
 
     def diagnostics(self) -> dict[str, float]:

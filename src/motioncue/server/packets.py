@@ -19,8 +19,8 @@ angular velocity, vehicle frame x forward / y right / z down) or raises :class:`
 with the reason it was dropped. :class:`TelemetryAdapter` holds what every format shares
 (ordering and re-sync, lever arm, plausibility, the axis map); the formats themselves,
 native, OutSim and BNG1 included, are data descriptions in :mod:`motioncue.server.formats`
-(``NativeAdapter``, ``OutSimAdapter`` and ``BNG1Adapter`` are importable from here too). The ``encode_*`` functions build packets (tests, senders,
-benchmarks); the ``*_from_motion`` helpers go the other way, from vehicle motion to packet
+(``NativeAdapter``, ``OutSimAdapter``, ``BNG1Adapter``). The ``encode_*`` functions build
+packets (tests, senders, benchmarks); the ``*_from_motion`` helpers go the other way, from vehicle motion to packet
 fields, so a scenario can be played in any format.
 """
 
@@ -78,9 +78,6 @@ __all__ = [
     "AXIS_NAMES",
     "AxisMap",
     "TelemetryAdapter",
-    "NativeAdapter",
-    "OutSimAdapter",
-    "BNG1Adapter",
 ]
 
 #: A telemetry stream that jumps (key or sender clock) is re-synchronised at this many
@@ -623,12 +620,3 @@ class TelemetryAdapter:
             f, omega = self.axes.scale(f, omega, self.g)
         return Sample(seq=int(key), t=float(t), arrival=float(arrival), f=f, omega=omega)
 
-
-def __getattr__(name: str):
-    # the adapters of native, OutSim and BNG1 are built from their data descriptions in
-    # .formats (which imports this module); their old names stay importable from here
-    if name in ("NativeAdapter", "OutSimAdapter", "BNG1Adapter"):
-        from . import formats
-
-        return getattr(formats, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
