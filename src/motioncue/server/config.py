@@ -528,9 +528,9 @@ class ServerConfig:
     wait : {"sleep", "spin"}
         How the realtime tick thread waits for its next slot: ``"sleep"`` (then spin the last
         0.5 ms) frees the core; ``"spin"`` busy-waits so the core never idles between ticks.
-        An idle (virtual) CPU comes back slow: on the 2-core VM of ``motioncue bench nmpc``
-        the NMPC step takes 6.6 ms median after a sleep and 3.8 ms when spinning. ``"spin"``
-        takes a whole core (give it an isolated one) and lowers the interpreter's thread
+        An idle (virtual) CPU comes back slow, so a step after a sleep takes longer than one
+        after spinning (measured by ``motioncue bench serve``; figures in ``docs/server.md``,
+        "Latency"). ``"spin"`` takes a whole core (give it an isolated one) and lowers the interpreter's thread
         switch interval to 0.1 ms so the receiver thread still gets to run.
     reference : ReferenceConfig
         Scaling and vestibular model of the online reference (prediction must be "constant").

@@ -21,12 +21,11 @@ Design choices (measured on the shared 2-core VM; ``benchmarks/nmpc.py`` has the
   acados as discrete dynamics, so CasADi differentiates it once and the generated Jacobian
   exploits the sparse chains and the linear vestibular part. Same tableau and steps as acados'
   ERK with forward sensitivities (commands equal to 1e-7), and the preparation phase's
-  linearisation is about three times faster (1.4 to 0.45 ms at N = 50). The same compiled map
-  predicts the state one sample ahead (7 us against 0.1 ms for a CasADi call).
+  linearisation is about three times faster (figures in ``docs/nmpc.md``). The same compiled
+  map predicts the state one sample ahead, far cheaper than a CasADi call from Python.
 * **Legs as path constraints** ``h(x) = l(r_p, beta)``, not as states with eq. 28
   (6 more states): same closed loop to 1e-3 in every RMSE, and the smaller state makes both
-  phases cheaper (N = 50, fastest samples: feedback 2.3 vs 2.8 ms, preparation 1.8 vs 2.9 ms,
-  measured with the thesis' layout). Leg speeds
+  phases cheaper (measured against the thesis' layout at N = 50). Leg speeds
   are bounded as well (the emulator's servos saturate at ``leg_velocity_max``), both soft with
   an exact L1 penalty so every QP is feasible.
 * **Weights per sample**, as the thesis' ACADO setup: acados scales each stage by its
