@@ -4,11 +4,9 @@ that needs a preflight, a guessed token) against /estop, /stop, /reset, /start, 
 cannot change the server's state. Headless Chromium; skipped when it is not installed."""
 
 import dataclasses
-import http.server
 import json
 import shutil
 import subprocess
-import threading
 import time
 
 import pytest
@@ -19,6 +17,7 @@ from motioncue.server.loop import MotionServer
 from motioncue.server.packets import Status
 from motioncue.server.testing import CommandReceiver
 
+from browser_helpers import PageServer
 from server_helpers import server_config
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
@@ -57,33 +56,6 @@ tries.push(fetch(target + "/status").then(r => r.text()).then(t => {{
   document.getElementById("leak").textContent = t; }}).catch(e => 0));
 Promise.all(tries).then(() => setTimeout(() => {{ document.title = "done"; }}, 500));
 </script><pre id="leak"></pre></body></html>"""
-
-
-class _PageServer:
-    """Serves one HTML page on another loopback port (another origin)."""
-
-    def __init__(self, html: str):
-        body = html.encode()
-
-        class H(http.server.BaseHTTPRequestHandler):
-            def do_GET(self):  # noqa: N802
-                self.send_response(200)
-                self.send_header("Content-Type", "text/html")
-                self.send_header("Content-Length", str(len(body)))
-                self.end_headers()
-                self.wfile.write(body)
-
-            def log_message(self, *a):
-                pass
-
-        self.httpd = http.server.HTTPServer(("127.0.0.1", 0), H)
-        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}/attack.html"
-        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
-        self.thread.start()
-
-    def close(self):
-        self.httpd.shutdown()
-        self.httpd.server_close()
 
 
 def run_chromium(url: str, profile) -> str:
@@ -125,7 +97,7 @@ def test_pages_of_another_origin_and_file_pages_cannot_change_state(rig, tmp_pat
     target = f"http://{host}:{port}"
 
     # 1. a page on another loopback port (another origin), the platform waiting at neutral
-    page = _PageServer(attack_page(target))
+    page = PageServer(attack_page(target))
     try:
         dom = run_chromium(page.url, tmp_path / "profile1")
     finally:

@@ -30,6 +30,8 @@ from motioncue.server.loop import MotionServer
 from motioncue.server.packets import Status
 from motioncue.server.testing import CommandReceiver, PacedSender, scenario_packets
 
+from browser_helpers import PageServer
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed "
                                 "(apt-get install chromium): the live-page test cannot run")
@@ -272,41 +274,12 @@ Promise.all(tries).then(() => setTimeout(() => {{
 </script></body></html>"""
 
 
-class _PageServer:
-    """One HTML page on another loopback port (another origin)."""
-
-    def __init__(self, html: str):
-        import http.server
-
-        body = html.encode()
-
-        class Handler(http.server.BaseHTTPRequestHandler):
-            def do_GET(self):  # noqa: N802
-                self.send_response(200)
-                self.send_header("Content-Type", "text/html")
-                self.send_header("Content-Length", str(len(body)))
-                self.end_headers()
-                self.wfile.write(body)
-
-            def log_message(self, *args):
-                pass
-
-        self.httpd = http.server.HTTPServer(("127.0.0.1", 0), Handler)
-        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}/attack.html"
-        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
-        self.thread.start()
-
-    def close(self):
-        self.httpd.shutdown()
-        self.httpd.server_close()
-
-
 def test_a_page_of_another_origin_can_neither_frame_nor_read_the_live_view(drive, browser):
     server, _ = drive
     host, port = server.http_address
     target = f"http://{host}:{port}"
     before = dict(server.auth.rejected)
-    page = _PageServer(ATTACK.format(target=target, target_js=json.dumps(target)))
+    page = PageServer(ATTACK.format(target=target, target_js=json.dumps(target)))
     try:
         browser.call("Page.navigate", url=page.url)
         assert _wait(lambda: browser.evaluate("document.title") == "done", 20.0)
