@@ -23,12 +23,10 @@ demo: $(STAMP)
 	$(BIN)/motioncue demo --out out/demo
 
 # Two workers (CI has 2 cores); each test file runs whole on one worker, so a module's
-# fixtures are computed once. The tests that measure the server's timing (marker
-# `realtime`) run afterwards on their own, so the other worker's load does not skew them.
+# fixtures are computed once.
 TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not realtime"
-	$(BIN)/python -m pytest -q -m realtime
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/motioncue bench all

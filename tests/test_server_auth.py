@@ -346,7 +346,6 @@ def _poll(rig, rate, duration):
     return int(ok), int(sent)
 
 
-@pytest.mark.realtime
 def test_polling_status_at_500_per_second_leaves_the_tick_jitter_p99_under_2ms(rig):
     # issue 14: 4 clients at ~450 requests/s gave a jitter p99 of 15-88 ms. Polled from
     # another process (its own interpreter lock), 500 requests/s for 4 s; the same time

@@ -27,9 +27,6 @@ from motioncue.server.testing import CommandReceiver, scenario_packets
 
 from server_helpers import Slice, merged, server_config
 
-#: Tick counts under a flood and a slow reader: run alone (``make test`` runs these last).
-pytestmark = pytest.mark.realtime
-
 DT = 0.01
 
 
