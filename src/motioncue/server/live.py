@@ -32,6 +32,8 @@ from urllib.parse import parse_qs
 
 import numpy as np
 
+from .._json import clean
+
 __all__ = ["LIVE_SECONDS", "LIVE_POLL_S", "SignalRing", "ObservedReference", "LiveView",
            "live_page", "live_headers", "SIGNAL_NAMES"]
 
@@ -214,7 +216,7 @@ class LiveView:
             idx = np.arange(first, first + n) % self.ring.size
             perceived = self.perceived[idx]
         pub = self.status.published
-        state = {} if pub is None else _finite_json(pub.state)
+        state = {} if pub is None else clean(pub.state)
         if pub is not None:
             state["snapshot_age_s"] = time.monotonic() - pub.time
             span = pub.raw[-1]    # (first tick, last tick, ticks) of the timing window
@@ -238,18 +240,6 @@ class LiveView:
             body = json.dumps(self.data(since), allow_nan=False).encode()
             return 200, "application/json", body, live_headers()
         return None
-
-
-def _finite_json(value):
-    """A copy of a JSON-ready structure with every non-finite float as None (JSON has no NaN,
-    and the page must never fail to parse an answer)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite_json(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite_json(v) for v in value]
-    return value
 
 
 def _rounded(a: np.ndarray):
