@@ -191,6 +191,19 @@ def test_drive_score_by_hand():
         ObjectiveWeights(channels=(0.0,) * 6)
 
 
+def test_wrong_cue_time_counts_false_and_spurious_samples_once():
+    from motioncue.tune.objective import wrong_cue_seconds
+
+    thr = [1.0, 1.0]
+    # channel 0: felt with the wrong sign (false, the reference above threshold), felt while the
+    # reference is below threshold (spurious), both at once (reference -0.5: spurious and false),
+    # right sign above threshold (a good cue), below threshold (unfelt)
+    ref = [[2.0, 0.0], [0.5, 0.0], [-0.5, 0.0], [2.0, 0.0], [0.5, 3.0]]
+    x = [[-2.0, 0.0], [1.5, 0.0], [1.5, 0.0], [2.0, 0.0], [0.5, 2.0]]
+    # channel 0: samples 0, 1, 2 are wrong (3 x 0.1 s); channel 1: sample 4 is a good cue
+    assert wrong_cue_seconds(ref, x, thr, 0.1) == pytest.approx([0.3, 0.0], abs=1e-12)
+
+
 def test_cmaes_rerun_with_same_seed_reproduces_trials(yaw_drive, tmp_path):
     space = search_space("classical").subset(["gain", "rot_frequency"])
     problem = TuneProblem("classical", space, (yaw_drive,), dt=DT, weights=YAW_ONLY, mca_options=YAW_OPTIONS,

@@ -5,7 +5,7 @@
   ``motioncue.cueing.washout.classical``, ``optimal``, ``adaptive`` and ``motioncue.cueing.lmpc``; the NMPC's in
   :mod:`.nmpc_space`).
 - :mod:`.objective`: the score (perceived RMSE per judged channel over the null MCA's, plus
-  a false-cue penalty; infeasible trials pruned).
+  a wrong-cue (false or spurious) penalty; infeasible trials pruned).
 - :mod:`.runner`: the seeded Optuna study in a journal file, trials in process or on Dask.
 - :mod:`.report`: the table and the HTML page; :mod:`.preset`: preset TOML files.
 """

@@ -43,7 +43,7 @@ def add_tune_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH",
                    help="replace a parameter's range (repeatable)")
     p.add_argument("--false-cue-weight", type=float, default=1.0,
-                   help="objective penalty per unit false-cue time fraction (default 1.0)")
+                   help="objective penalty per unit wrong-cue (false or spurious) time fraction (default 1.0)")
     p.add_argument("--channel-weights", default="1,1,1,1,1,1", metavar="W,W,W,W,W,W",
                    help="objective weights of surge,sway,heave,roll,pitch,yaw (default all 1)")
     p.add_argument("--platform", default="davsi", help="platform preset name or platform file (default davsi)")

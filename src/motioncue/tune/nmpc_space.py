@@ -6,6 +6,9 @@ The space names config fields by path (``weights.perceived_rate[0]``, ``adaptive
 when it is called, so a field renamed in the NMPC's config is reported as one line naming the
 path and the fields that do exist, before any solver is built or any trial runs.
 
+Also searched: the weight on the eye-point specific force itself and the time constant of
+the tracking weights' decay along the horizon, both part of the default (``presets.py``).
+
 Ranges: the weights span about two decades either side of Table 2's constants (log scale);
 the adaptive law's neutral weights stay small and its limit weights large, as eq. 45 needs a
 weight that grows from the neutral value towards the workspace limit.
@@ -38,6 +41,15 @@ PARAMS = (
           doc="perceived angular-velocity weight, pitch [1/(rad/s)^2]"),
     Param("perceived_rate.yaw", 1e-3, 10.0, log=True, targets=_axes("perceived_rate", 2),
           doc="perceived angular-velocity weight, yaw [1/(rad/s)^2]"),
+    # the eye-point specific force itself, surge and sway (the default's 2e-2; Table 2 has none):
+    # what keeps a slow offset from drifting where the otolith no longer sees it
+    Param("specific_force.surge", 1e-4, 1.0, log=True, targets=_axes("specific_force", 0),
+          doc="specific-force weight, surge [1/(m/s^2)^2]"),
+    Param("specific_force.sway", 1e-4, 1.0, log=True, targets=_axes("specific_force", 1),
+          doc="specific-force weight, sway [1/(m/s^2)^2]"),
+    # how fast the tracking weights decay along the horizon (the default's 0.5 s)
+    Param("tracking_decay", 0.1, 5.0, log=True, targets=("weights.tracking_decay",),
+          doc="time constant of the tracking weights' decay along the horizon [s]"),
     # hexapod inclination and its rate, rotational and tilt parts (Table 2: 1e-3 each)
     Param("rot_rate", 1e-5, 1e-1, log=True, targets=("weights.rot_rate",),
           doc="rotational inclination-rate weight [1/(rad/s)^2]"),
@@ -62,12 +74,13 @@ PARAMS = (
 
 
 def search_space(config=None) -> SearchSpace:
-    """The NMPC's :class:`SearchSpace`, its paths checked against ``config`` (default: a
-    default ``NMPCConfig``); a path that names no field raises ConfigError."""
+    """The NMPC's :class:`SearchSpace`, its paths checked against ``config`` (default: the
+    config of ``make("nmpc")``'s default weights); a path that names no field raises ConfigError."""
     if config is None:
+        from ..cueing.builders import nmpc_adaptive, nmpc_weights
         from ..cueing.nmpc import NMPCConfig
 
-        config = NMPCConfig()
+        config = NMPCConfig(weights=nmpc_weights("tuned"), adaptive=nmpc_adaptive("tuned"))
     space = SearchSpace("nmpc", PARAMS)
     space.validate(config)
     return space

@@ -16,9 +16,11 @@ through the false-cue penalty. The score of a drive is
 
 ``sum_c w_c rmse_c / rmse_null_c / sum_c w_c + false_cue_weight * false_fraction``
 
-with ``false_fraction`` the mean over the judged channels of the time with a false cue
-(perceived above threshold with the opposite sign of the reference, table A.3 thresholds)
-over the drive's duration. The score of a set of drives is the mean of their scores.
+with ``false_fraction`` the mean over the six channels of the time with a wrong cue over the
+drive's duration: a false cue (perceived above threshold with the opposite sign of the
+reference) or a spurious one (perceived above threshold while the reference is below it:
+motion the car does not have, such as the roll of a tilt the canals notice), table A.3
+thresholds. A sample that is both counts once. The score of a set of drives is the mean of their scores.
 
 A trial is infeasible, and pruned rather than scored, when the emulator reports a limit event
 (a clamped set-point, a leg speed or acceleration limit, an end stop), a leg leaves its range,
@@ -40,10 +42,10 @@ from ..cueing.search_space import SearchSpace
 from ..platform import load_platform
 
 __all__ = ["ObjectiveWeights", "TuneProblem", "Infeasible", "prepare", "evaluate", "drive_score",
-           "build_mca", "base_config", "load_platform", "CHANNELS"]
+           "build_mca", "base_config", "load_platform", "wrong_cue_seconds", "CHANNELS"]
 
 #: Version of the score's definition; a stored study made with another is not resumed.
-OBJECTIVE_VERSION = 2
+OBJECTIVE_VERSION = 3
 #: The six perceived channels, in the order of the weights.
 CHANNELS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 
@@ -55,7 +57,7 @@ class ObjectiveWeights:
     channels: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
     """Weight of each judged channel's normalised RMSE, surge sway heave roll pitch yaw [-]."""
     false_cue: float = 1.0
-    """Penalty per unit of false-cue time fraction (mean over the judged channels) [-]."""
+    """Penalty per unit of wrong-cue (false or spurious) time fraction, mean over the channels [-]."""
 
     def __post_init__(self):
         w = tuple(float(x) for x in self.channels)
@@ -159,13 +161,24 @@ def build_mca(problem: TuneProblem, values: dict[str, float] | None):
 
 
 def _channel_errors(result) -> tuple[np.ndarray, np.ndarray]:
-    """Judged RMSE and false-cue seconds of each channel of a run."""
+    """Judged RMSE and wrong-cue (false or spurious) seconds of each channel of a run."""
     from ..compare import JUDGED
+    from ..vestibular import THRESHOLDS
 
     ind = result.indicators()["tracking"]
     rmse = np.array([ind[ch][f"rmse{suffix}"] for ch, suffix in JUDGED], dtype=float)
-    false = np.array([ind[ch]["false"]["seconds"] for ch, _suffix in JUDGED], dtype=float)
-    return rmse, false
+    return rmse, wrong_cue_seconds(result.series["ref_perceived_scaled"], result.series["perceived"],
+                                   THRESHOLDS.as_array(), result.dt)
+
+
+def wrong_cue_seconds(reference, perceived, thresholds, dt: float) -> np.ndarray:
+    """Per channel, the time [s] the perceived signal is above threshold while the reference is
+    below it (spurious) or has the opposite sign (false); a sample that is both counts once."""
+    ref, x = np.asarray(reference, float), np.asarray(perceived, float)
+    felt = np.abs(x) > np.asarray(thresholds, float)
+    unasked = np.abs(ref) <= np.asarray(thresholds, float)
+    opposite = (np.sign(x) == -np.sign(ref)) & (ref != 0)
+    return np.count_nonzero(felt & (unasked | opposite), axis=0) * float(dt)
 
 
 def _check_feasible(result) -> None:

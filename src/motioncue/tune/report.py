@@ -140,7 +140,7 @@ def write_report(result, path, preset_path: Path | None = None) -> Path:
              "<p>Score: RMSE of each judged perceived channel over the null MCA's (no motion), "
              f"channel weights {', '.join(_num(w) for w in p.weights.channels)} "
              "(surge, sway, heave, roll, pitch, yaw), plus "
-             f"{_num(p.weights.false_cue)} &times; the false-cue time fraction; 1 is no better than "
+             f"{_num(p.weights.false_cue)} &times; the wrong-cue (false or spurious) time fraction; 1 is no better than "
              "standing still. Trials with an emulator limit event, a leg out of range or a solver "
              "failure are pruned.</p>"]
     if result.best is not None:
