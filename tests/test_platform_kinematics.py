@@ -155,6 +155,20 @@ def test_inverse_rates_and_accelerations_round_trip(p):
     np.testing.assert_allclose(p.pose_rate_from_leg_rates(q[3], lr[3]), qd[3], atol=1e-12)
 
 
+def test_fused_leg_motion_equals_the_separate_functions(p):
+    # the emulator's hot path computes all three at once, and inverts both with one Jacobian
+    t = np.linspace(0.0, 5.0, 41)
+    q, qd, qdd = _trajectory(t)
+    l, ld, ldd = p.leg_motion(q, qd, qdd)
+    np.testing.assert_allclose(l, p.leg_lengths(q), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(ld, p.leg_rates(q, qd), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(ldd, p.leg_accelerations(q, qd, qdd), rtol=0, atol=1e-13)
+    for k in range(0, t.size, 5):
+        rate, accel = p.pose_motion_from_leg_motion(q[k], ld[k], ldd[k])
+        np.testing.assert_allclose(rate, qd[k], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(accel, qdd[k], rtol=0, atol=1e-11)
+
+
 @pytest.mark.parametrize("kind", ["SX", "MX"])
 def test_numpy_and_casadi_give_identical_numbers(p, kind):
     ca = pytest.importorskip("casadi")

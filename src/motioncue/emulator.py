@@ -176,8 +176,7 @@ class PlatformEmulator:
         q = command.pose + command.pose_rate * tau + 0.5 * command.pose_accel * tau**2
         dq = command.pose_rate + command.pose_accel * tau
         ddq = np.broadcast_to(command.pose_accel, q.shape)
-        p = self.platform
-        return p.leg_lengths(q), p.leg_rates(q, dq), p.leg_accelerations(q, dq, ddq)
+        return self.platform.leg_motion(q, dq, ddq)
 
     def step(self, command: PlatformCommand) -> PlatformState:
         """Follow ``command`` for one sample; returns the measured state at ``t + dt``."""
@@ -237,13 +236,9 @@ class PlatformEmulator:
             # the previous pose is a poor guess only after a violent jump; neutral always works
             pose = p.forward_kinematics(self._legs, guess=np.zeros(6))
         self._pose = np.asarray(pose, dtype=float)
-        # one pose Jacobian serves both inverse problems (the platform's pose_rate_from_leg_rates
-        # and pose_accel_from_leg_accels would each build it again on this hot path):
-        # l_dot = J q_dot and l_ddot = J q_ddot + c(q, q_dot), c = leg accelerations at q_ddot = 0
-        J = p.jacobian(self._pose, wrt="pose")
-        self._pose_rate = np.linalg.solve(J, self._leg_rates)
-        c = p.leg_accelerations(self._pose, self._pose_rate, np.zeros(6))
-        self._pose_accel = np.linalg.solve(J, self._leg_accels - c)
+        # one pose Jacobian serves both inverse problems on this hot path
+        self._pose_rate, self._pose_accel = p.pose_motion_from_leg_motion(
+            self._pose, self._leg_rates, self._leg_accels)
 
     # ---------------------------------------------------------------------------- report
     def event_counts(self) -> dict[str, int]:

@@ -40,6 +40,8 @@ __all__ = [
     "leg_velocities",
     "leg_rates",
     "leg_accelerations",
+    "leg_motion",
+    "pose_motion_from_leg_motion",
     "pose_rate_from_leg_rates",
     "pose_accel_from_leg_accels",
     "leg_lengths_expr",
@@ -214,6 +216,47 @@ def leg_accelerations(base_joints, platform_joints, p0_neutral, pose, pose_rate,
     l_dot = np.einsum("...ij,...ij->...i", n, v_joint)
     v_sq = np.einsum("...ij,...ij->...i", v_joint, v_joint)
     return np.einsum("...ij,...ij->...i", n, a_joint) + (v_sq - l_dot**2) / l
+
+
+def leg_motion(base_joints, platform_joints, p0_neutral, pose, pose_rate,
+               pose_accel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Leg lengths [m], rates [m/s] and exact accelerations [m/s^2], shape (..., 6) each.
+
+    The same numbers as :func:`leg_lengths`, :func:`leg_rates` and :func:`leg_accelerations`
+    from one evaluation of the leg vectors (the emulator's set-points need all three at every
+    servo substep): ``l_dot_i = n_i . v_Pi``, which equals ``J_pose @ pose_rate``.
+    """
+    l, n, v_joint, a_joint = _joint_motion(base_joints, platform_joints, p0_neutral, pose,
+                                           pose_rate, pose_accel)
+    l_dot = np.einsum("...ij,...ij->...i", n, v_joint)
+    v_sq = np.einsum("...ij,...ij->...i", v_joint, v_joint)
+    return l, l_dot, np.einsum("...ij,...ij->...i", n, a_joint) + (v_sq - l_dot**2) / l
+
+
+def pose_motion_from_leg_motion(base_joints, platform_joints, p0_neutral, pose, leg_rate,
+                                leg_accel) -> tuple[np.ndarray, np.ndarray]:
+    """Pose rate and acceleration that give the leg rates and accelerations at ``pose``.
+
+    :func:`pose_rate_from_leg_rates` then :func:`pose_accel_from_leg_accels` with one pose
+    Jacobian for both (``l_dot = J q_dot``; ``l_ddot = J q_ddot + c(q, q_dot)``, ``c`` the leg
+    accelerations at zero pose acceleration). Pose shape (6,).
+    """
+    pose = _as_pose("pose", pose)
+    L, r = _vectors(np.asarray(base_joints, float), np.asarray(platform_joints, float),
+                    np.asarray(p0_neutral, float), pose)
+    l, n, J = _twist_rows(L, r)
+    J = _pose_from_twist_jacobian(J, pose[..., 3:6])
+    rate = np.linalg.solve(J, np.asarray(leg_rate, float))
+    angles, rates = pose[3:6], rate[3:6]
+    omega = frames.angular_velocity(angles, rates)
+    # the joints' acceleration at zero pose acceleration: alpha = dE/dt beta_dot only
+    alpha = frames.angular_acceleration(angles, rates, np.zeros(3))
+    w_x_r = _cross(np.broadcast_to(omega, r.shape), r)
+    v_joint = rate[0:3] + w_x_r
+    a_joint = _cross(np.broadcast_to(alpha, r.shape), r) + _cross(np.broadcast_to(omega, r.shape), w_x_r)
+    l_dot = np.einsum("ij,ij->i", n, v_joint)
+    c = np.einsum("ij,ij->i", n, a_joint) + (np.einsum("ij,ij->i", v_joint, v_joint) - l_dot**2) / l
+    return rate, np.linalg.solve(J, np.asarray(leg_accel, float) - c)
 
 
 def pose_rate_from_leg_rates(base_joints, platform_joints, p0_neutral, pose,

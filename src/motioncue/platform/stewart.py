@@ -146,6 +146,16 @@ class StewartPlatform:
         """Exact leg accelerations [m/s^2] (see :func:`kinematics.leg_accelerations`)."""
         return kinematics.leg_accelerations(*self._args, pose, pose_rate, pose_accel)
 
+    def leg_motion(self, pose, pose_rate, pose_accel):
+        """Leg lengths [m], rates [m/s] and accelerations [m/s^2] at once
+        (:func:`kinematics.leg_motion`)."""
+        return kinematics.leg_motion(*self._args, pose, pose_rate, pose_accel)
+
+    def pose_motion_from_leg_motion(self, pose, leg_rates, leg_accels):
+        """Pose rate [m/s, rad/s] and acceleration [m/s^2, rad/s^2] that give ``leg_rates``
+        and ``leg_accels`` at ``pose`` (:func:`kinematics.pose_motion_from_leg_motion`)."""
+        return kinematics.pose_motion_from_leg_motion(*self._args, pose, leg_rates, leg_accels)
+
     def pose_rate_from_leg_rates(self, pose, leg_rates) -> np.ndarray:
         """Pose rate [m/s, rad/s] that gives ``leg_rates`` [m/s] at ``pose``."""
         return kinematics.pose_rate_from_leg_rates(*self._args, pose, leg_rates)
