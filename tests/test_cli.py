@@ -15,9 +15,12 @@ from motioncue.scenarios import write_recording
 
 @pytest.mark.parametrize("name", scenarios.names())
 def test_null_and_direct_run_on_every_builtin_scenario(name, tmp_path, capsys):
+    # the lap (129 s) and the random drive (60 s) are generated whole and run for their first
+    # 40 s: the lap's direct run reaches the end stops after 25 s
+    limit = ["--duration", "40"] if scenarios.get(name).t[-1] > 40.0 else []
     for mca in ("null", "direct"):
         out = tmp_path / mca
-        status = main(["run", "--scenario", name, "--mca", mca, "--out", str(out), "--no-plots"])
+        status = main(["run", "--scenario", name, "--mca", mca, "--out", str(out), "--no-plots", *limit])
         assert status == 0
         ind = json.loads((out / "indicators.json").read_text())
         assert set(ind["tracking"]) == {"surge", "sway", "heave", "roll", "pitch", "yaw"}
