@@ -21,6 +21,15 @@ def nmpc_for(platform, weights: str):
     return make("nmpc", platform=platform, dt=0.01, weights=weights)
 
 
+def lap_run(weights: str):
+    """The built-in lap in closed loop with :func:`nmpc_for` ``(weights)`` on the DAVSI."""
+    from motioncue import scenarios, simulate
+    from motioncue.platform import StewartPlatform
+
+    platform = StewartPlatform.preset("davsi")
+    return simulate(scenarios.get("lap"), nmpc_for(platform, weights), platform)
+
+
 def excess_ratio(res) -> float:
     """max |measured roll/pitch Euler rate - scaled vehicle roll/pitch rate| / Table 1."""
     excess = res.pose_rate[:, 3:5] - res.series["ref_omega_scaled"][:, 0:2]
