@@ -58,6 +58,10 @@ TARGETS = {"n50_ts001_total_p99_s": 0.005, "n50_ts001_feedback_p99_s": 0.002,
 # name -> (config expression evaluated in the child, scenario)
 _FINE = "Integrator(max_step=0.025)"   # ERK2 stays stable: 0.025 s * 62.5 rad/s = 1.56 < 2
 CONFIGS = {
+    # what make("nmpc") gives a user (its graded 2 s horizon, weights and integrator), timed
+    # against N50_Ts0.01 (the default until 2026-12-17) in the same run: ``product_default``
+    "make_default": ("make('nmpc', platform=StewartPlatform.preset('davsi'), dt=0.01).config",
+                     "slalom"),
     **{f"N{n}_Ts0.01": (f"NMPCConfig(dt=0.01, time_steps=uniform_steps({n}, 0.01))", "slalom")
        for n in (20, 50, 100, 200)},
     **{f"N50_Ts{ts}": (f"NMPCConfig(dt={ts}, time_steps=uniform_steps(50, {ts}))", "slalom")
@@ -90,7 +94,7 @@ CONFIGS = {
     **{f"slalom2x_{mode}": (f"NMPCConfig(adaptive=AdaptiveWeights(mode='{mode}'))", "slalom2x")
        for mode in ("constant", "measured", "predicted")},
 }
-QUICK = ("N20_Ts0.01", "N50_Ts0.01", "N50_Ts0.01_qp_feedback", "N50_Ts0.02", "graded_2s_N41")
+QUICK = ("make_default", "N20_Ts0.01", "N50_Ts0.01", "N50_Ts0.01_qp_feedback", "N50_Ts0.02", "graded_2s_N41")
 TIMING = [n for n in CONFIGS if not n.startswith("slalom2x")]
 ADAPTIVE = [n for n in CONFIGS if n.startswith("slalom2x")]
 KNOWN = ("N50_Ts0.01", "graded_2s_N41", "N200_Ts0.01")
@@ -133,6 +137,8 @@ class _Paced:
 def _measure(name: str, quick: bool, paced: str = "", prediction: str = "constant") -> dict:
     """Child process: build the controller, run the closed loop, return timings and tracking."""
     from motioncue import scenarios, simulate
+    from motioncue.cueing import make  # noqa: F401
+    from motioncue.platform import StewartPlatform  # noqa: F401
     from motioncue.reference import ReferenceConfig
     from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, Integrator,  # noqa: F401
                                        NMPCConfig, NonlinearMPC, SolverOptions, graded_steps,
@@ -247,6 +253,16 @@ def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "co
 
 
 
+def _versus(new: dict | None, old: dict) -> dict | None:
+    """``new``'s total-step median and p99 over ``old``'s (None when either did not run)."""
+    if new is None or "total" not in new or "total" not in old:
+        return None
+    ratio = new["total"]["median_s"] / old["total"]["median_s"]
+    return {"config": new["config"], "versus": old["config"], "total": new["total"],
+            "median_ratio": ratio, "p99_ratio": new["total"]["p99_s"] / old["total"]["p99_s"],
+            "median_within_10_percent": ratio <= 1.10}
+
+
 def run(out_path, quick: bool = False) -> dict:
     """Measure every configuration (a few with ``quick``); write and return the JSON dict."""
     timing = {name: _child(name, quick) for name in TIMING if not quick or name in QUICK}
@@ -278,6 +294,8 @@ def run(out_path, quick: bool = False) -> dict:
         **{f"default_paced_{w}": {k: r.get(k) for k in ("feedback", "preparation", "total",
                                                         "priority", "paced", "loadavg_before")}
            for w, r in paced.items()},
+        # the median step of make("nmpc") over the one it replaced, measured in this run
+        "product_default": _versus(timing.get("make_default"), default),
         "look_ahead_2s_best": None if best_ahead is None else
         {"config": best_ahead["config"], "total": best_ahead["total"],
          "feedback": best_ahead["feedback"]},
