@@ -212,3 +212,63 @@ def test_cmaes_rerun_with_same_seed_reproduces_trials(yaw_drive, tmp_path):
                      progress=False) for k in range(2)]
     assert _trials(runs[0]) == _trials(runs[1])
     assert len({r["params"]["gain"] for r in runs[0].trials}) == 4  # CMA-ES samples, not one point
+
+
+def test_values_of_is_the_inverse_of_apply_clipped_into_the_ranges():
+    from motioncue.cueing.washout.classical import ClassicalConfig
+
+    preset = ClassicalConfig.preset("davsi")
+    space = search_space("classical")
+    # the "davsi" preset by hand: gain 0.55, high-pass 2.5 (surge, sway) and 3.0 (heave) rad/s,
+    # washout 1.0 rad/s, rotational 1.5 rad/s, tilt bound 12 deg
+    expected = {"gain": 0.55, "hp_frequency.xy": 2.5, "hp_frequency.z": 3.0, "washout_frequency": 1.0,
+                "rot_frequency": 1.5, "max_tilt": math.radians(12.0)}
+    values = space.values_of(preset)
+    assert values.keys() == expected.keys()
+    for name, value in expected.items():
+        assert values[name] == pytest.approx(value, rel=1e-12), name
+    assert space.represents(preset)
+    narrow = space.with_range("gain", 0.6, 1.0)
+    assert narrow.values_of(preset)["gain"] == pytest.approx(0.6, rel=1e-12)   # clipped
+    assert not narrow.represents(preset)
+
+
+def test_trial_zero_is_the_base_config_and_the_best_is_no_worse(reference_run):
+    # the yaw problem's base: the classical "davsi" preset's gain 0.55, inside [0.2, 4.0]
+    first = reference_run.trials[0]
+    assert first["number"] == 0 and first["params"] == {"gain": pytest.approx(0.55, rel=1e-12)}
+    assert reference_run.best["value"] <= first["value"]
+    # the base config's train score is trial 0's (not evaluated again)
+    assert reference_run.baseline["train"]["value"] == first["value"]
+
+
+def test_no_start_from_base_samples_trial_zero(yaw_drive, reference_run, tmp_path):
+    sampled = run_tune(_gain_problem(yaw_drive), 1, tmp_path, seed=5, in_process=True, workers=2,
+                       progress=False, start_from_base=False)
+    assert sampled.trials[0]["params"]["gain"] != pytest.approx(0.55, rel=1e-6)
+    with pytest.raises(ConfigError, match="differs in: start_from_base"):
+        run_tune(_gain_problem(yaw_drive), 1, tmp_path, seed=5, in_process=True, progress=False)
+
+
+def _yaw_scenario(amplitude=0.3):
+    t = np.arange(0.0, 2.0 + DT / 2, DT)
+    f = np.tile([0.0, 0.0, -9.81], (len(t), 1))
+    omega = np.zeros((len(t), 3))
+    omega[:, 2] = amplitude * np.sin(2 * np.pi * 0.5 * t)
+    return Scenario("yaw", t, f, omega)
+
+
+def test_in_memory_drives_are_tuned_and_a_resume_on_other_data_refused(tmp_path):
+    space = search_space("classical").subset(["gain"]).with_range("gain", 0.2, 4.0)
+
+    def problem(amplitude):
+        return TuneProblem("classical", space, ("yaw",), dt=DT, weights=YAW_ONLY, mca_options=YAW_OPTIONS,
+                           scenarios={"yaw": _yaw_scenario(amplitude)})
+
+    result = run_tune(problem(0.3), 3, tmp_path, seed=1, in_process=True, workers=1, progress=False)
+    assert [r["state"] for r in result.trials] == ["complete"] * 3
+    assert set(result.trials[0]["drives"]) == {"yaw"}
+    again = run_tune(problem(0.3), 3, tmp_path, seed=1, in_process=True, workers=1, progress=False)
+    assert again.computed == 0 and _trials(again) == _trials(result)
+    with pytest.raises(ConfigError, match="differs in: drive_data"):
+        run_tune(problem(0.31), 3, tmp_path, seed=1, in_process=True, workers=1, progress=False)

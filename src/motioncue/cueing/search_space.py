@@ -125,6 +125,27 @@ class SearchSpace:
                 config = set_target(config, path, float(value))
         return config
 
+    def values_of(self, config) -> dict[str, float]:
+        """The inverse of :meth:`apply`: each parameter's value in ``config``, clipped into
+        its range.
+
+        A parameter with several targets takes its first target's value (the others are
+        the same on the shipped presets; :meth:`represents` says whether they are).
+        """
+        out = {}
+        for p in self.params:
+            value = float(get_target(config, p.paths[0], owner=f"{self.mca} search space parameter {p.name!r}"))
+            out[p.name] = min(max(value, float(p.low)), float(p.high))
+        return out
+
+    def represents(self, config) -> bool:
+        """True when :meth:`values_of` loses nothing: applying it gives ``config`` back
+        (no value clipped, targets sharing a parameter equal)."""
+        try:
+            return bool(self.apply(config, self.values_of(config)) == config)
+        except (ValueError, TypeError):  # a field whose == is not a bool (an array)
+            return False
+
     def to_overrides(self, config, values: dict[str, float]) -> dict[str, Any]:
         """The top-level config fields that ``values`` change, with their new values: what
         a preset file stores."""

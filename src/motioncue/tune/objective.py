@@ -42,7 +42,8 @@ from ..cueing.search_space import SearchSpace
 from ..platform import load_platform
 
 __all__ = ["ObjectiveWeights", "TuneProblem", "Infeasible", "prepare", "evaluate", "drive_score",
-           "build_mca", "base_config", "load_platform", "wrong_cue_seconds", "CHANNELS"]
+           "build_mca", "base_config", "load_platform", "wrong_cue_seconds", "scenario_digest",
+           "platform_key", "CHANNELS"]
 
 #: Version of the score's definition; a stored study made with another is not resumed.
 OBJECTIVE_VERSION = 3
@@ -79,8 +80,8 @@ class TuneProblem:
     """The parameters searched."""
     drives: tuple[str, ...]
     """Built-in scenario names or recording files (CSV/Parquet)."""
-    platform: str = "davsi"
-    """Platform preset name or platform file."""
+    platform: Any = "davsi"
+    """Platform preset name or platform file, or a :class:`~motioncue.platform.StewartPlatform`."""
     dt: float = 0.01
     """Controller sample time [s]."""
     scale: float = 0.5
@@ -95,9 +96,55 @@ class TuneProblem:
     """Extra builder options (merged over the space's own ``builder_options``)."""
     null_rmse: tuple[tuple[float, ...], ...] = ()
     """Per drive, the null MCA's RMSE of each judged channel (filled by :func:`prepare`)."""
+    scenarios: dict[str, Any] = field(default_factory=dict)
+    """In-memory drives: drive name (as in ``drives``) -> :class:`~motioncue.scenarios.Scenario`,
+    used instead of loading the name (a recording already in memory, a synthetic drive)."""
+    base: Any = None
+    """The config every trial starts from; None: the config the MCA's builder makes."""
 
     def options(self) -> dict[str, Any]:
         return {**self.space.builder_options, **self.mca_options}
+
+    def drive_digest(self, source: str) -> str | None:
+        """A hash of an in-memory drive's data (None for a name or file): part of the cache
+        keys and of a stored study's signature, so different data is never mistaken for it."""
+        scenario = self.scenarios.get(source)
+        return None if scenario is None else scenario_digest(scenario)
+
+    def platform_key(self) -> Any:
+        """The platform as a hashable, JSON-able key: its name or file, or for a platform
+        object its name and a hash of its pickled state."""
+        return platform_key(self.platform)
+
+
+def scenario_digest(scenario) -> str:
+    """SHA-256 (first 16 hex digits) of a scenario's time, specific force and angular velocity."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name in ("t", "f", "omega"):
+        a = np.ascontiguousarray(np.asarray(getattr(scenario, name), dtype=float))
+        h.update(name.encode())
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
+def platform_key(platform) -> Any:
+    """See :meth:`TuneProblem.platform_key`."""
+    if isinstance(platform, str):
+        return platform
+    import hashlib
+    import pickle
+
+    # the geometry and the limits, not the whole object: it caches forward-kinematics state
+    state = pickle.dumps((platform.geometry, platform.limits))
+    return f"{getattr(platform, 'name', 'platform')}#{hashlib.sha256(state).hexdigest()[:16]}"
+
+
+def _load_platform(spec):
+    """A platform from a name or file (:func:`load_platform`), or the platform object itself."""
+    return load_platform(spec) if isinstance(spec, str) else spec
 
 
 class Infeasible(MotioncueError):
@@ -115,9 +162,12 @@ def _drive(problem: TuneProblem, source: str):
     from .. import scenarios
     from ..reference import ReferenceConfig, build_reference
 
-    key = (source, problem.dt, problem.scale, problem.prediction, problem.duration)
+    key = (source, problem.drive_digest(source), problem.dt, problem.scale, problem.prediction,
+           problem.duration)
     if key not in _DRIVES:
-        scenario = scenarios.load(source)
+        scenario = problem.scenarios.get(source)
+        if scenario is None:
+            scenario = scenarios.load(source)
         if problem.duration is not None:
             t0 = float(scenario.t[0])
             scenario = scenario.slice(t0, t0 + problem.duration)
@@ -136,19 +186,24 @@ def _base(problem: TuneProblem):
     from ..cueing import make
 
     options = problem.options()
-    key = (problem.mca, problem.platform, problem.dt, repr(sorted(options.items())))
+    key = (problem.mca, problem.platform_key(), problem.dt, repr(sorted(options.items())), repr(problem.base))
     if key not in _BASES:
-        platform = load_platform(problem.platform)
+        platform = _load_platform(problem.platform)
         mca = make(problem.mca, platform=platform, dt=problem.dt, **options)
         config = getattr(mca, "config", None)
         if config is None or not dataclasses.is_dataclass(config):
             raise ConfigError("--mca", problem.mca, "an MCA with a config dataclass to tune")
+        if problem.base is not None:
+            if type(problem.base) is not type(config):
+                raise ConfigError("tune base config", type(problem.base).__name__,
+                                  f"a {type(config).__name__} (the config of {problem.mca!r})")
+            config = problem.base
         _BASES[key] = (type(mca), config, platform)
     return _BASES[key]
 
 
 def base_config(problem: TuneProblem):
-    """The config every trial starts from (the builder's default for the MCA)."""
+    """The config every trial starts from (``problem.base``, else the builder's default for the MCA)."""
     return _base(problem)[1]
 
 
@@ -229,10 +284,10 @@ def prepare(problem: TuneProblem) -> TuneProblem:
     """
     from ..cueing import make
 
-    platform = load_platform(problem.platform)
+    platform = _load_platform(problem.platform)
     nulls = []
     for source in problem.drives:
-        key = (source, problem.platform, problem.dt, problem.scale, problem.prediction, problem.duration)
+        key = (source, problem.drive_digest(source), problem.platform_key(), problem.dt, problem.scale, problem.prediction, problem.duration)
         if key not in _NULLS:
             rmse, _false = _channel_errors(_run(problem, source, make("null", dt=problem.dt), platform))
             _NULLS[key] = tuple(float(x) for x in rmse)

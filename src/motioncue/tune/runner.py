@@ -10,14 +10,20 @@ number)``, so a trial's parameters depend only on the seed, its number and the t
 it, not on the sampler's history in this process. Hence the same seed and batch size give the
 same trials in process and on Dask, on a rerun, and after an interruption.
 
+Trial 0 of a new study is, by default (``start_from_base``), the base config's own values
+(clipped into the space): it is queued (``study.enqueue_trial``) just before it is asked, so
+it is asked, stored and resumed like any other trial, and every later trial's parameters
+depend on it as on any earlier trial.
+
 How a study resumes
 -------------------
 The study lives in an Optuna journal file (``OUT/study.journal``, JournalStorage with a
 JournalFileBackend). ``trials`` is the total the study should hold: a rerun with the same
 ``--out`` first evaluates the trials an interruption left running (their parameters are in
 the journal; they are told, not asked again), then asks new trials up to ``trials``. A larger
-``trials`` extends a finished study. The study records its MCA, drives, space, seed and
-objective; a rerun with different ones is refused.
+``trials`` extends a finished study. The study records its MCA, drives (an in-memory drive
+by a hash of its data), space, seed, objective and whether trial 0 is the base config; a
+rerun with different ones is refused.
 """
 
 from __future__ import annotations
@@ -90,17 +96,26 @@ def _sampler(kind: str, seed: int):
     return optuna.samplers.RandomSampler(seed=seed)
 
 
-def _signature(problem: TuneProblem, seed: int, sampler: str, batch: int) -> dict[str, Any]:
+def _signature(problem: TuneProblem, seed: int, sampler: str, batch: int,
+               start_from_base: bool) -> dict[str, Any]:
     """What a stored study must match to be resumed."""
-    return {
-        "mca": problem.mca, "drives": list(problem.drives), "platform": problem.platform,
+    sig = {
+        "mca": problem.mca, "drives": list(problem.drives), "platform": problem.platform_key(),
         "dt": problem.dt, "scale": problem.scale, "prediction": problem.prediction,
         "duration": problem.duration, "seed": int(seed), "sampler": sampler, "batch": int(batch),
         "objective": OBJECTIVE_VERSION,
         "weights": {"channels": list(problem.weights.channels), "false_cue": problem.weights.false_cue},
         "mca_options": json.loads(json.dumps(problem.mca_options, default=repr)),
         "space": [[p.name, p.low, p.high, p.log, list(p.paths)] for p in problem.space.params],
+        "start_from_base": bool(start_from_base),
     }
+    # in-memory drives by the hash of their data, a given start config by its values
+    digests = {d: problem.drive_digest(d) for d in problem.drives if d in problem.scenarios}
+    if digests:
+        sig["drive_data"] = digests
+    if problem.base is not None:
+        sig["base"] = json.loads(json.dumps(dataclasses.asdict(problem.base), default=repr))
+    return sig
 
 
 def open_study(out: Path, signature: dict[str, Any] | None = None):
@@ -140,10 +155,18 @@ def _record(study, number: int, res: dict[str, Any]) -> None:
         study.tell(number, state=TrialState.PRUNED)
 
 
+def _count(study) -> int:
+    """Trials asked so far (a queued, not yet asked, trial 0 is not one)."""
+    from optuna.trial import TrialState
+
+    return sum(t.state != TrialState.WAITING for t in study.get_trials(deepcopy=False))
+
+
 def _finished(study) -> list:
     from optuna.trial import TrialState
 
-    return [t for t in study.get_trials(deepcopy=False) if t.state != TrialState.RUNNING]
+    return [t for t in study.get_trials(deepcopy=False)
+            if t.state not in (TrialState.RUNNING, TrialState.WAITING)]
 
 
 def _trial_rows(study) -> list[dict[str, Any]]:
@@ -151,7 +174,7 @@ def _trial_rows(study) -> list[dict[str, Any]]:
 
     rows = []
     for t in study.get_trials(deepcopy=False):
-        if t.state == TrialState.RUNNING:
+        if t.state in (TrialState.RUNNING, TrialState.WAITING):
             continue
         rows.append({"number": t.number, "state": t.state.name.lower(),
                      "value": float(t.value) if t.value is not None else float("nan"),
@@ -210,7 +233,8 @@ class _Dask:
 def run_tune(problem: TuneProblem, trials: int, out, *, seed: int = 0, sampler: str = "tpe",
              test: tuple[str, ...] = (), scheduler: str | None = None, workers: int = 2,
              in_process: bool = False, batch: int | None = None, progress: bool = True,
-             executor=None, on_told: Callable[[dict], None] | None = None) -> TuneResult:
+             executor=None, on_told: Callable[[dict], None] | None = None,
+             start_from_base: bool = True) -> TuneResult:
     """Tune ``problem`` until its study in ``out`` holds ``trials`` finished trials.
 
     Parameters
@@ -242,6 +266,12 @@ def run_tune(problem: TuneProblem, trials: int, out, *, seed: int = 0, sampler: 
         (overrides ``in_process``/``scheduler``).
     on_told : callable, optional
         Called with each result after it is stored.
+    start_from_base : bool
+        Trial 0 of a new study evaluates the base config's own values
+        (:meth:`~motioncue.cueing.search_space.SearchSpace.values_of`, clipped into the
+        ranges) instead of a sampled point, so the best trial is never worse on the training
+        drives than where the tune started (when the base config lies inside the space).
+        Part of what a resumed study must match.
     """
     from optuna.trial import TrialState
 
@@ -257,14 +287,17 @@ def run_tune(problem: TuneProblem, trials: int, out, *, seed: int = 0, sampler: 
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise ConfigError("--seed", seed, "an integer")
     # before any work: the space against the MCA's config, then the drives (null runs)
-    problem.space.validate(base_config(problem))
+    base = base_config(problem)
+    problem.space.validate(base)
+    start_values = problem.space.values_of(base) if start_from_base else None
     for source in test:
-        from .. import scenarios
+        if source not in problem.scenarios:
+            from .. import scenarios
 
-        scenarios.load(source)
+            scenarios.load(source)
     problem = prepare(problem)
     out = Path(out)
-    study = open_study(out, _signature(problem, seed, sampler, batch))
+    study = open_study(out, _signature(problem, seed, sampler, batch, start_from_base))
 
     running = [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
     have = len(_finished(study))
@@ -293,11 +326,15 @@ def run_tune(problem: TuneProblem, trials: int, out, *, seed: int = 0, sampler: 
         # trials an interruption left running: evaluate their stored parameters, then tell
         if running:
             tell(ex.map(problem, [(t.number, dict(t.params)) for t in running]))
-        while len(study.get_trials(deepcopy=False)) < trials:
+        while _count(study) < trials:
             jobs = []
-            n_total = len(study.get_trials(deepcopy=False))
+            n_total = _count(study)
             for number in range(n_total, min(trials, n_total + batch)):
                 study.sampler = _sampler(sampler, trial_seed(seed, number))
+                if number == 0 and start_values is not None and not study.get_trials(deepcopy=False):
+                    # trial 0 is the starting config; ask() takes the queued trial, whose
+                    # suggest_float calls return these values
+                    study.enqueue_trial(start_values, skip_if_exists=False)
                 trial = study.ask()
                 if trial.number != number:  # another process writes to the same study
                     raise ConfigError("--out", str(out), "a study directory used by one tune at a time")
@@ -314,17 +351,24 @@ def run_tune(problem: TuneProblem, trials: int, out, *, seed: int = 0, sampler: 
         if best is not None:
             result.train_score = best["value"]
             result.overrides = problem.space.to_overrides(base_config(problem), best["params"])
-            # the base config on the training drives, the best and the base config on each
-            # held-out drive (its null run included), all at once
-            items = [(problem, -1, None)]
+            # the base config on the training drives (trial 0 when that is the base config
+            # exactly), the best and the base config on each held-out drive (its null run
+            # included), all at once
+            first = rows[0] if rows and rows[0]["number"] == 0 else None
+            reuse = (first is not None and start_values is not None and first["params"] == start_values
+                     and problem.space.represents(base))
+            items = [] if reuse else [(problem, -1, None)]
             for source in test:
                 one = dataclasses.replace(problem, drives=(source,), null_rmse=())
                 items += [(one, best["number"], best["params"]), (one, -1, None)]
-            runs = _run_many(ex, items)
-            result.baseline["train"] = runs[0]
+            runs = _run_many(ex, items) if items else []
+            if reuse:
+                result.baseline["train"] = {**first, "number": -1}
+            else:
+                result.baseline["train"], runs = runs[0], runs[1:]
             if test:
-                result.test = _merge(runs[1::2])
-                result.baseline["test"] = _merge(runs[2::2])
+                result.test = _merge(runs[0::2])
+                result.baseline["test"] = _merge(runs[1::2])
     finally:
         if bar is not None:
             bar.close()
