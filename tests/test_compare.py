@@ -31,15 +31,83 @@ def test_fit_none_runs_the_classical_washout_on_its_preset(short):
     assert comp.to_json()["config"]["fitted"]["classical"].startswith("presets")
 
 
-def test_fit_drive_says_what_it_fitted():
-    text = fit_descriptions(("classical", "optimal", "lmpc", "nmpc", "oracle"), "drive", "lap")
-    assert "fitted to the drive it is scored on ('lap'" in text["classical"]
-    assert "gain tuned" in text["optimal"]
-    assert text["lmpc"] == text["nmpc"] == "presets, not fitted to the drive"
-    assert "perfect knowledge" in text["oracle"]
-    # an explicit tune=False option wins over fit="drive"
+def test_fit_descriptions_without_and_with_fit_records():
+    text = fit_descriptions(("classical", "optimal", "lmpc", "nmpc", "oracle", "null"), "none", "lap")
+    for name in ("classical", "optimal", "lmpc", "nmpc"):
+        assert text[name] == "presets, not fitted to the drive"
+    assert "perfect knowledge" in text["oracle"] and text["null"] == "nothing to fit"
+    record = {"drive": "lap", "drive_s": 129.0, "trials": 8, "budget": 8, "complete": 7, "seed": 0,
+              "parameters": ["gain"], "fitted": True, "preset_score": 1.2, "best_score": 0.8,
+              "best_trial": 3}
+    fitted = fit_descriptions(("classical",), "drive", "lap", fits={"classical": record})["classical"]
+    assert "fitted to the drive it is scored on ('lap'" in fitted
+    assert "8 trials" in fitted and "best score 0.8000 (trial 3) vs the preset's 1.2000" in fitted
+    # an explicit tune=False option keeps an MCA out of fit="drive"
     off = fit_descriptions(("classical",), "drive", "lap", {"classical": {"tune": False}})
-    assert off["classical"] == "presets, not fitted to the drive"
+    assert off["classical"] == "presets, not fitted to the drive (tune=False)"
+
+
+def test_compare_is_on_presets_by_default(short):
+    import inspect
+
+    assert inspect.signature(compare).parameters["fit"].default == "none"
+    comp = compare(short, mcas=("optimal",), known=False)
+    assert comp.config["fit"] == "none" and comp.config["fits"] == {}
+    from motioncue.cueing.washout.optimal import OptimalConfig
+
+    assert comp.results["optimal"].metadata["mca"]["config"] == _jsonable(OptimalConfig.preset("davsi", dt=0.01))
+
+
+@pytest.fixture(scope="module")
+def fitted_comparison():
+    """A 5 s synthetic drive (the first 5 s of the built-in random drive, seed 4), classical and optimal fitted
+    with 3 trials each."""
+    drive = scenarios.get("random", seed=4, duration=10.0).slice(0.0, 5.0)
+    return drive, compare(drive, mcas=("null", "classical", "optimal"), known=False, fit="drive",
+                          fit_trials=3, fit_seed=1)
+
+
+def test_fit_drive_tunes_each_mca_and_none_ends_worse_than_its_preset(fitted_comparison):
+    from motioncue.tune import search_space
+    from motioncue.tune.objective import ObjectiveWeights, _channel_errors, drive_score
+
+    drive, comp = fitted_comparison
+    fits = comp.config["fits"]
+    assert set(fits) == {"classical", "optimal"}            # the null is not fitted
+    null_rmse, _ = _channel_errors(comp.results["null"])
+    for name, record in fits.items():
+        assert record["budget"] == 3 and record["trials"] == 3 and record["seed"] == 1
+        assert record["drive"] == drive.name and record["fitted"]
+        assert record["parameters"] == list(search_space(name).names)
+        # trial 0 is the preset: the best is no worse
+        assert record["table"][0]["score"] == record["preset_score"]
+        assert record["best_score"] <= record["preset_score"]
+        # the comparison's own run of the fitted MCA scores what the fit found (same run,
+        # scored independently here from the comparison's result and its null run)
+        res = comp.results[name]
+        rmse, false = _channel_errors(res)
+        score = drive_score(rmse, false, null_rmse, float(res.t[-1] - res.t[0]) + res.dt, ObjectiveWeights())
+        assert score == pytest.approx(record["best_score"], rel=1e-9)
+        assert "best score" in comp.config["fitted"][name] and "3 trials" in comp.config["fitted"][name]
+    assert comp.config["fitted"]["null"] == "nothing to fit"
+    assert "fit: drive" in format_comparison(comp)
+
+
+def test_the_report_and_json_of_a_drive_fit_say_what_was_fitted(fitted_comparison, tmp_path):
+    import html
+
+    from motioncue.report import write_comparison
+
+    _drive, comp = fitted_comparison
+    paths = write_comparison(comp, tmp_path)
+    page = paths["report"].read_text()
+    data = json.loads(paths["json"].read_text())
+    assert data["config"]["fit"] == "drive"
+    for name in ("classical", "optimal"):
+        fit = data["config"]["fits"][name]
+        assert fit["budget"] == 3 and fit["best_score"] <= fit["preset_score"]
+        assert html.escape(data["config"]["fitted"][name]) in page
+    assert 'data-fit="drive"' in page and "3 trials each, trial 0 its preset" in page
 
 
 def test_an_unknown_fit_is_a_config_error(short):

@@ -151,11 +151,11 @@ def test_the_report_says_what_was_fitted(written):
     comp, paths = written
     page = paths["report"].read_text()
     data = json.loads(paths["json"].read_text())
-    # the fixture compares with the default fit: the classical washout fitted to the drive
-    assert data["config"]["fit"] == "drive"
-    assert "fitted to the drive it is scored on" in data["config"]["fitted"]["classical"]
+    # the fixture compares with the default fit: every MCA on its presets
+    assert data["config"]["fit"] == "none" and data["config"]["fits"] == {}
+    assert data["config"]["fitted"]["classical"] == "presets, not fitted to the drive"
     assert data["config"]["fitted"]["null"] == "nothing to fit"
-    assert 'data-fit="drive"' in page and "favours the fitted ones" in page
+    assert 'data-fit="none"' in page and "No MCA was fitted to this drive" in page
     assert "spurious [s]" in page
     # no oracle ran: no ratio column
     assert "oracle_ratio" not in data["indicators"] and "RMSE / oracle" not in page

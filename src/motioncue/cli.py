@@ -62,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="preset TOML written by `motioncue tune` for this MCA")
     _add_common(run)
 
+    from .tune.fit import FIT_TRIALS
+
     cmp_ = sub.add_parser("compare", help="run several MCAs on a scenario; table, HTML report and JSON")
     cmp_.add_argument("--scenario", default="lap", help="built-in scenario name or a CSV/Parquet recording (default lap)")
     cmp_.add_argument("--mca", default="classical,lmpc,nmpc",
@@ -70,9 +72,13 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--out", default="out/compare", help="output directory (default out/compare)")
     cmp_.add_argument("--no-known", action="store_true",
                       help="skip the extra MPC runs with the known prediction")
-    cmp_.add_argument("--fit", choices=("drive", "none"), default="drive",
-                      help="drive: fit the washout filters (classical, optimal, adaptive) to the scenario "
-                           "they are scored on (default); none: every MCA on its presets")
+    cmp_.add_argument("--fit", choices=("none", "drive"), default="none",
+                      help="none: every MCA on its presets (default); drive: tune every MCA with a search "
+                           "space (classical, optimal, adaptive, lmpc, nmpc) on the scenario it is then "
+                           "scored on, with the same trial budget")
+    cmp_.add_argument("--fit-trials", type=int, default=None, metavar="N",
+                      help=f"trial budget of each --fit drive tune, trial 0 the preset (default {FIT_TRIALS})")
+    cmp_.add_argument("--fit-seed", type=int, default=0, help="sampler seed of the --fit drive tunes (default 0)")
     cmp_.add_argument("--preset", action="append", default=[], metavar="FILE",
                       help="preset TOML written by `motioncue tune`, for the MCA it names (repeatable)")
     _add_common(cmp_)
@@ -329,7 +335,7 @@ def _cmd_compare(args) -> int:
     reference = ReferenceConfig(scale=args.scale, prediction=args.prediction)
     comp = compare(scenario, mcas, platform, dt=args.dt, reference=reference, known=not args.no_known,
                    progress=True, options=_merge_options(options, _preset_options(args.preset, mcas)),
-                   fit=args.fit)
+                   fit=args.fit, fit_trials=args.fit_trials, fit_seed=args.fit_seed)
     paths = write_comparison(comp, Path(args.out))
     print(format_comparison(comp))
     print()

@@ -16,11 +16,16 @@ The ``oracle`` (:mod:`motioncue.cueing.oracle`, the NMPC's problem solved over t
 with perfect knowledge) is the bar, not a competitor: it is left out of findings 1-3, and
 when it ran every MCA's RMSE is also given as a ratio to the oracle's (``oracle_ratio``).
 
-Fitting (``fit``): with ``"drive"`` (the default, as before) the washout filters are fitted
-to the very drive they are scored on (classical: break frequencies and gain by
-:func:`~motioncue.cueing.washout.tuning.fit_classical`; optimal and adaptive: their gain), the MPCs
-run on their presets; with ``"none"`` every MCA runs on its presets. ``Comparison.config``
-records which MCA was fitted to what.
+Fitting (``fit``): with ``"none"`` (the default) every MCA runs on its presets (or the
+preset files given): a fair comparison of what ships. With ``"drive"`` every compared MCA
+that has a declared search space (:data:`FITTED_MCAS`: classical, optimal, adaptive, lmpc,
+nmpc) is tuned on the very drive it is then scored on, with the same trial budget
+(``fit_trials``, seed ``fit_seed``) and the ``motioncue tune`` machinery
+(:func:`motioncue.tune.fit.fit_to_drive`: trial 0 its preset, so a fit is never worse on the
+drive than its preset when that is feasible), which is also fair, to the MCAs' best case. The
+null, direct and oracle MCAs are not fitted. ``Comparison.config`` records what each MCA was
+fitted to (``fitted``), and with ``"drive"`` the fits themselves (``fits``: budget, trials,
+the best and the preset's score).
 """
 
 from __future__ import annotations
@@ -32,29 +37,33 @@ from typing import Any
 import numpy as np
 
 from ._validate import choice
+from .errors import ConfigError
 from .metrics import CHANNELS, DEFAULT_MAX_DELAY
 from .reference import ReferenceConfig, build_reference
 from .simulation import SimulationResult, simulate
 from .tables import COLUMNS, format_cell  # noqa: F401  (the report reads them from here too)
+#: Channels on which tracking is judged (the tune objective's too): the translational ones
+#: over the whole drive, the rotational ones on their above-threshold parts (sec. 6.2).
+from .tune.objective import JUDGED  # noqa: E402
 
 __all__ = ["Comparison", "compare", "findings", "oracle_ratios", "fit_descriptions",
            "format_comparison", "DEFAULT_MCAS", "MPC_NAMES", "FITS", "FITTED_MCAS", "ORACLE_BAR"]
 
 DEFAULT_MCAS = ("classical", "lmpc", "nmpc")
 MPC_NAMES = ("lmpc", "nmpc")
-#: What ``compare(fit=...)`` accepts: ``"drive"`` fits the washout filters to the drive they
-#: are scored on (the default), ``"none"`` runs every MCA on its presets.
-FITS = ("drive", "none")
-#: MCAs whose builders fit themselves to the drive with ``fit="drive"``.
-FITTED_MCAS = ("classical", "optimal", "adaptive")
+#: What ``compare(fit=...)`` accepts: ``"none"`` runs every MCA on its presets (the default),
+#: ``"drive"`` tunes every MCA with a search space on the drive it is scored on.
+FITS = ("none", "drive")
+#: MCAs with a declared search space: tuned on the drive with ``fit="drive"``.
+FITTED_MCAS = ("classical", "optimal", "adaptive", "lmpc", "nmpc")
+#: Washout MCAs whose builders would fit themselves to a given scenario (``tune=True``):
+#: compare always builds them with ``tune=False``.
+_SELF_FITTING = ("classical", "optimal", "adaptive")
 #: The NMPC is judged close to the offline optimum when its surge and sway RMSE are at most
 #: this multiple of the oracle's [-].
 ORACLE_BAR = 1.3
 #: An oracle RMSE below this is "the channel does not move": no ratio [channel unit].
 _RATIO_FLOOR = 1e-6
-#: Channels on which tracking is judged: the translational ones over the whole drive, the
-#: rotational ones on their above-threshold parts (below threshold nobody feels them, sec. 6.2).
-JUDGED = (("surge", ""), ("sway", ""), ("heave", ""), ("roll", "_above"), ("pitch", "_above"), ("yaw", "_above"))
 
 
 @dataclass
@@ -214,20 +223,26 @@ def oracle_ratios(indicators: dict[str, dict]) -> dict[str, dict[str, float | No
     return out
 
 
-def fit_descriptions(mcas, fit: str, scenario_name: str,
-                     options: dict[str, dict] | None = None) -> dict[str, str]:
-    """What each MCA was fitted to, in words (for the report and ``comparison.json``)."""
+def fit_descriptions(mcas, fit: str, scenario_name: str, options: dict[str, dict] | None = None,
+                     fits: dict[str, dict] | None = None) -> dict[str, str]:
+    """What each MCA was fitted to, in words (for the report and ``comparison.json``).
+
+    ``fits`` are the records of :func:`motioncue.tune.fit.fit_to_drive` of the fitted MCAs.
+    """
+    from .tune.fit import describe
+
     options = options or {}
+    fits = fits or {}
     out = {}
     for name in mcas:
-        tuned = fit == "drive" and options.get(name, {}).get("tune", True)
-        if name == "classical" and tuned:
-            out[name] = (f"break frequencies and gain fitted to the drive it is scored on "
-                         f"({scenario_name!r}, fit_classical)")
-        elif name in FITTED_MCAS and tuned:
-            out[name] = f"gain tuned to the drive it is scored on ({scenario_name!r})"
-        elif name in FITTED_MCAS or name in MPC_NAMES:
-            out[name] = "presets, not fitted to the drive"
+        if name in fits:
+            out[name] = describe(fits[name])
+        elif name in _SELF_FITTING and fit == "none" and options.get(name, {}).get("tune") is True:
+            out[name] = (f"fitted by its builder to the drive it is scored on ({scenario_name!r}, "
+                         "tune=True)")
+        elif name in FITTED_MCAS:
+            skipped = fit == "drive" and options.get(name, {}).get("tune") is False
+            out[name] = "presets, not fitted to the drive" + (" (tune=False)" if skipped else "")
         elif name == "oracle":
             out[name] = (f"solved for this drive ({scenario_name!r}) with perfect knowledge of "
                          "its future: the offline optimum of the NMPC's problem")
@@ -242,7 +257,8 @@ def _fmt(value, digits: int = 4) -> str:
 
 def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
             reference: ReferenceConfig | None = None, known: bool = True, progress: bool = False,
-            options: dict[str, dict] | None = None, fit: str = "drive") -> Comparison:
+            options: dict[str, dict] | None = None, fit: str = "none", fit_trials: int | None = None,
+            fit_seed: int = 0) -> Comparison:
     """Run each MCA in ``mcas`` on ``scenario``; the MPCs also with the ``known`` prediction.
 
     Parameters
@@ -261,9 +277,14 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
         Progress bars.
     options : dict, optional
         MCA name -> keyword options for its builder.
-    fit : {"drive", "none"}
-        ``"drive"``: the washout filters (classical, optimal, adaptive) are fitted to
-        ``scenario``; ``"none"``: every MCA on its presets (see the module docs).
+    fit : {"none", "drive"}
+        ``"none"``: every MCA on its presets; ``"drive"``: every MCA of :data:`FITTED_MCAS`
+        tuned on ``scenario`` (see the module docs), except one whose options say
+        ``tune=False``.
+    fit_trials : int, optional
+        Trial budget of each fit (default :data:`motioncue.tune.fit.FIT_TRIALS`).
+    fit_seed : int
+        Sampler seed of the fits.
     """
     from dataclasses import replace
 
@@ -275,19 +296,35 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
 
         platform = StewartPlatform.preset("davsi")
     reference = reference or ReferenceConfig()
+    from .tune.fit import FIT_TRIALS, fit_to_drive
+
+    trials = FIT_TRIALS if fit_trials is None else fit_trials
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ConfigError("--fit-trials", fit_trials, "an integer >= 1")
     options = {k: dict(v) for k, v in (options or {}).items()}
-    if fit == "none":
-        for name in FITTED_MCAS:
-            options.setdefault(name, {}).setdefault("tune", False)
+    asked = {k: dict(v) for k, v in options.items()}
+    for name in _SELF_FITTING:
+        # the builders do not fit themselves (unless asked to with tune=True): fit="drive"
+        # fits with the tune machinery
+        options.setdefault(name, {}).setdefault("tune", False)
     ref = build_reference(scenario, reference, dt=dt)
     results: dict[str, SimulationResult] = {}
     known_results: dict[str, SimulationResult] = {}
+    fits: dict[str, dict] = {}
     for name in mcas:
-        mca = make(name, platform=platform, dt=dt, scenario=scenario, reference=reference, **options.get(name, {}))
+        opts = options.get(name, {})
+        if fit == "drive" and name in FITTED_MCAS and asked.get(name, {}).get("tune") is not False:
+            mca, fits[name] = fit_to_drive(name, scenario, platform, dt, reference, trials=trials,
+                                           seed=fit_seed, mca_options=opts, progress=progress)
+        else:
+            mca = make(name, platform=platform, dt=dt, scenario=scenario, reference=reference, **opts)
         results[name] = simulate(scenario, mca, platform, reference=ref, progress=progress)
         if known and name in MPC_NAMES and reference.prediction != "known":
             kref = replace(reference, prediction="known")
-            kmca = make(name, platform=platform, dt=dt, scenario=scenario, reference=kref, **options.get(name, {}))
+            if name in fits:  # the MPC with the parameters fitted with the constant prediction
+                kmca = type(mca)(mca.config, platform=platform)
+            else:
+                kmca = make(name, platform=platform, dt=dt, scenario=scenario, reference=kref, **opts)
             known_results[name] = simulate(scenario, kmca, platform, reference=build_reference(scenario, kref, dt=dt),
                                            progress=progress)
     ind = {name: r.indicators(max_delay=DEFAULT_MAX_DELAY) for name, r in results.items()}
@@ -304,7 +341,8 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
                                                              "prediction": reference.prediction,
                                                              "vestibular": reference.vestibular},
                 "platform": platform.name, "duration_s": float(np.asarray(scenario.t)[-1]),
-                "fit": fit, "fitted": fit_descriptions(mcas, fit, name, options),
+                "fit": fit, "fitted": fit_descriptions(mcas, fit, name, asked, fits),
+                "fits": fits,
                 "scenario_parameters": {k: v for k, v in getattr(scenario, "parameters", {}).items()
                                         if isinstance(v, (int, float, str, bool))}},
     )
@@ -344,7 +382,7 @@ def format_comparison(comparison: Comparison) -> str:
                    f"{format_number(ct['p99_s'] * 1000, 'delay')} ms (Ts {ct['sample_time_s'] * 1000:g} ms), "
                    f"limit events: {events}")
     out.append("")
-    out.append(f"fit: {comparison.config.get('fit', 'drive')}")
+    out.append(f"fit: {comparison.config.get('fit', 'none')}")
     for mca, text in comparison.config.get("fitted", {}).items():
         out.append(f"  {mca}: {text}")
     return "\n".join(out)

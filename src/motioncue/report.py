@@ -83,12 +83,25 @@ def _fit_section(cfg: dict) -> str:
     fitted = cfg.get("fitted", {})
     if not fitted:
         return ""
-    mode = cfg.get("fit", "drive")
-    if any("scored on" in text for text in fitted.values()):
-        lead = ("Some MCAs were fitted to this very drive (<code>--fit drive</code>), the others "
-                "were not: the comparison favours the fitted ones.")
+    mode = cfg.get("fit", "none")
+    fits = cfg.get("fits", {})
+    others = [m for m, text in fitted.items() if m not in fits and "scored on" not in text
+              and text != "nothing to fit" and not text.startswith("solved for this drive")]
+    if fits:
+        budget = sorted({r.get("budget") for r in fits.values()})
+        lead = (f"Every MCA with a search space was tuned on this very drive (<code>--fit drive</code>, "
+                f"{'/'.join(str(b) for b in budget)} trials each, trial 0 its preset), then scored on it: "
+                "the comparison shows each MCA at its best on this drive, not what its presets do "
+                "on a drive they were not fitted to.")
+        if others:
+            lead += (" Not fitted: " + ", ".join(html.escape(m) for m in others)
+                     + "; the comparison favours the fitted ones.")
+    elif any("scored on" in text for text in fitted.values()):
+        lead = ("Some MCAs were fitted to this very drive, the others were not: the comparison "
+                "favours the fitted ones.")
     else:
-        lead = "No MCA was fitted to this drive (presets only)."
+        lead = ("No MCA was fitted to this drive (presets only, <code>--fit none</code>); "
+                "<code>--fit drive</code> tunes each on it.")
     items = "".join(f'<li data-mca="{html.escape(m)}"><b>{html.escape(m)}</b>: {html.escape(t)}</li>'
                     for m, t in fitted.items())
     return f'<h2>What each MCA was fitted to</h2><p data-fit="{html.escape(mode)}">{lead}</p><ul>{items}</ul>'

@@ -1,9 +1,11 @@
 """Builders of the real MCAs for :func:`motioncue.cueing.make`.
 
-Each builder takes the platform, the sample time, optionally the scenario (the filters are
-tuned to it, as the thesis tunes the classical washout "to maximize the tracking performance
-within the allowed workspace") and the reference settings, plus a few named options that the
-CLI and the studies use. Anything finer is set through the MCA's own config class.
+Each builder takes the platform, the sample time, optionally the scenario (the washout
+filters' gain is tuned to it, the largest that keeps the legs in range open loop;
+``tune=False`` keeps the preset; fitting every parameter in closed loop, as the thesis tunes
+the classical washout "to maximize the tracking performance within the allowed workspace",
+is ``motioncue.tune.fit`` and ``compare --fit drive``) and the reference settings, plus a
+few named options that the CLI and the studies use. Anything finer is set through the MCA's own config class.
 """
 
 from __future__ import annotations
@@ -16,6 +18,9 @@ TUNING_MARGIN = 0.01
 
 
 def _tuned(config, platform, scenario, reference, tune: bool, margin: float):
+    """``config`` with the largest gain (<= 1) whose open-loop motion on ``scenario`` keeps
+    every leg in range (:func:`~motioncue.cueing.washout.tuning.tune`); unchanged without a
+    scenario or with ``tune=False``."""
     if not tune or scenario is None:
         return config
     from .washout.tuning import tune as tune_gain
@@ -30,16 +35,12 @@ def _tuned(config, platform, scenario, reference, tune: bool, margin: float):
 @register("classical")
 def classical(platform, dt, scenario=None, reference=None, *, preset: str = "davsi", tune: bool = True,
               margin: float = TUNING_MARGIN, **overrides):
-    """Classical washout (B.1), break frequencies and gain fitted to the scenario when one is given."""
+    """Classical washout (B.1), gain tuned to the scenario when one is given (the break
+    frequencies stay the preset's; ``motioncue.tune.fit.fit_classical`` fits them too)."""
     from .washout.classical import ClassicalConfig, ClassicalWashout
 
     cfg = ClassicalConfig.preset(preset, dt=dt, **overrides)
-    if tune and scenario is not None:
-        from .washout.tuning import fit_classical
-
-        cfg, _table = fit_classical(cfg, platform, scenario, 0.5 if reference is None else reference.scale,
-                                    margin=margin)
-    return ClassicalWashout(cfg, platform=platform)
+    return ClassicalWashout(_tuned(cfg, platform, scenario, reference, tune, margin), platform=platform)
 
 
 @register("optimal")

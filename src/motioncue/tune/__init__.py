@@ -7,6 +7,8 @@
 - :mod:`.objective`: the score (perceived RMSE per judged channel over the null MCA's, plus
   a wrong-cue (false or spurious) penalty; infeasible trials pruned).
 - :mod:`.runner`: the seeded Optuna study in a journal file, trials in process or on Dask.
+- :mod:`.fit`: one MCA fitted to one drive (:func:`~.fit.fit_to_drive`, ``compare --fit
+  drive``; :func:`~.fit.fit_classical`).
 - :mod:`.report`: the table and the HTML page; :mod:`.preset`: preset TOML files.
 """
 

@@ -52,6 +52,9 @@ def add_tune_arguments(p: argparse.ArgumentParser) -> None:
                    help="scaling K of the non-gravity specific force and the angular velocity [-] (default 0.5)")
     p.add_argument("--prediction", choices=("constant", "known"), default="constant",
                    help="reference prediction over an MPC's horizon (default constant)")
+    p.add_argument("--no-start-from-base", action="store_true",
+                   help="sample trial 0 too (default: trial 0 is the base config's own values, so the "
+                        "tune never ends worse than it started)")
     p.add_argument("--duration", type=float, default=None,
                    help="use only the first S seconds of each drive [s] (overrides --quick)")
 
@@ -81,9 +84,11 @@ def tune(mca: str, train, *, test=(), trials: int = 20, out="out/tune", seed: in
          sampler: str = "tpe", duration: float | None = None, platform: str = "davsi",
          dt: float = 0.01, scale: float = 0.5, prediction: str = "constant", space=None,
          weights=None, mca_options: dict[str, Any] | None = None, scheduler: str | None = None,
-         workers: int = 2, in_process: bool = False, progress: bool = True):
+         workers: int = 2, in_process: bool = False, progress: bool = True,
+         start_from_base: bool = True):
     """Tune ``mca`` on the drives ``train``; write ``OUT/preset.toml``, ``OUT/report.html`` and
-    ``OUT/tune.json`` next to the study journal.
+    ``OUT/tune.json`` next to the study journal. ``start_from_base``: trial 0 is the base
+    config (see :func:`~motioncue.tune.runner.run_tune`).
 
     Returns
     -------
@@ -104,7 +109,8 @@ def tune(mca: str, train, *, test=(), trials: int = 20, out="out/tune", seed: in
                           scale=scale, prediction=prediction, duration=duration,
                           weights=weights or ObjectiveWeights(), mca_options=dict(mca_options or {}))
     result = run_tune(problem, trials, out, seed=seed, sampler=sampler, test=tuple(test),
-                      scheduler=scheduler, workers=workers, in_process=in_process, progress=progress)
+                      scheduler=scheduler, workers=workers, in_process=in_process, progress=progress,
+                      start_from_base=start_from_base)
     out = Path(out)
     paths: dict[str, Path] = {}
     if result.best is not None:
@@ -159,7 +165,8 @@ def run_tune_command(args) -> int:
                          trials=args.trials, out=args.out, seed=args.seed, sampler=args.sampler,
                          duration=duration, platform=args.platform, dt=args.dt, scale=args.scale,
                          prediction=args.prediction, space=space, weights=weights,
-                         scheduler=args.scheduler, workers=args.workers, in_process=args.in_process)
+                         scheduler=args.scheduler, workers=args.workers, in_process=args.in_process,
+                         start_from_base=not args.no_start_from_base)
     print(format_result(result))
     best_or_error(result)
     print(f"\npreset: {paths['preset'].resolve()}\nreport: {paths['report'].resolve()}\n"

@@ -3,7 +3,7 @@
 For each drive the MCA runs in closed loop with the platform emulator
 (:func:`motioncue.simulation.simulate`) and its perceived motion is compared with the scaled
 perceived reference, channel by channel, as the comparison report judges it
-(:data:`motioncue.compare.JUDGED`: surge, sway and heave over the whole drive, roll, pitch and
+(:data:`JUDGED`, which :mod:`motioncue.compare` uses too: surge, sway and heave over the whole drive, roll, pitch and
 yaw where the reference is above its perception threshold). Each channel's RMSE is divided by
 the RMSE of the null MCA (``make("null")``, the platform standing still) on the same drive,
 so 1.0 means "no better than no motion" and 0 is perfect tracking. Only the channels the drive
@@ -43,12 +43,16 @@ from ..platform import load_platform
 
 __all__ = ["ObjectiveWeights", "TuneProblem", "Infeasible", "prepare", "evaluate", "drive_score",
            "build_mca", "base_config", "load_platform", "wrong_cue_seconds", "scenario_digest",
-           "platform_key", "CHANNELS"]
+           "platform_key", "CHANNELS", "JUDGED"]
 
 #: Version of the score's definition; a stored study made with another is not resumed.
 OBJECTIVE_VERSION = 3
 #: The six perceived channels, in the order of the weights.
 CHANNELS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+#: Channels on which tracking is judged, here and in the comparison report: the translational
+#: ones over the whole drive, the rotational ones on their above-threshold parts (below
+#: threshold nobody feels them, thesis sec. 6.2); ``(channel, indicator suffix)``.
+JUDGED = (("surge", ""), ("sway", ""), ("heave", ""), ("roll", "_above"), ("pitch", "_above"), ("yaw", "_above"))
 
 
 @dataclass(frozen=True)
@@ -217,7 +221,6 @@ def build_mca(problem: TuneProblem, values: dict[str, float] | None):
 
 def _channel_errors(result) -> tuple[np.ndarray, np.ndarray]:
     """Judged RMSE and wrong-cue (false or spurious) seconds of each channel of a run."""
-    from ..compare import JUDGED
     from ..vestibular import THRESHOLDS
 
     ind = result.indicators()["tracking"]

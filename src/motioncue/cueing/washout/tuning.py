@@ -11,6 +11,10 @@ channels of the classical filter (its tilt channel is bounded by the tilt-rate l
 
 The scenario inputs are scaled with :func:`motioncue.reference.scale_signals` (eq. B.3):
 ``f_s = K (f - f_rest) + f_rest`` with ``f_rest = (0, 0, -g)`` and ``omega_s = K omega``.
+
+Fitting more than the gain (the classical washout's break frequencies, the mode weights), in
+closed loop with the emulator, is the ``motioncue tune`` machinery's job
+(:func:`motioncue.tune.fit.fit_classical`, :func:`motioncue.tune.fit.fit_to_drive`).
 """
 
 from __future__ import annotations
@@ -23,7 +27,6 @@ import numpy as np
 
 from ..._validate import positive_float
 from ...errors import ConfigError
-from ...frames import pose_eye_motion
 from ...protocol import CueingInput, neutral_state
 
 __all__ = ["TuningReport", "tune", "run_open_loop", "leg_usage", "build"]
@@ -282,68 +285,3 @@ def tune(mca_config, platform, scenario, reference_scale: float = 0.5, margin: f
         scenario=name, reference_scale=reference_scale, scaling=_SCALING_NOTE,
         gain_scope=_gain_scope(mca_config))
     return tuned, report
-
-
-#: Break-frequency multipliers tried by :func:`fit_classical` [-].
-FREQUENCY_SCALES = (0.08, 0.15, 0.25, 0.4, 0.65, 1.0, 1.6)
-
-
-def perceived_error(config, platform, scenario, reference_scale: float = 0.5) -> float:
-    """Open-loop tracking error of a washout config on a scenario [-].
-
-    The MCA's pose trajectory (rates and accelerations by central differences) is turned into
-    the eye-point specific force and angular velocity and through the physical vestibular model
-    into perceived motion, which is compared with the scaled perceived reference: the sum over
-    the six channels of RMSE / perception threshold (table A.3), so a channel counts by how far
-    its error is from being felt.
-    """
-    from ...reference import ReferenceConfig, build_reference
-    from ...vestibular import THRESHOLDS
-
-    ref = build_reference(_scenario(scenario), ReferenceConfig(scale=reference_scale),
-                          dt=config.dt)
-    poses = run_open_loop(config, ref.f_scaled, ref.omega_scaled, ref.t[0])
-    rates = np.gradient(poses, config.dt, axis=0)
-    accels = np.gradient(rates, config.dt, axis=0)
-    sim_f, sim_w = pose_eye_motion(poses, rates, accels, platform.geometry.eye_point)
-    felt = ref.config.vestibular_model(config.dt).simulate(np.hstack([sim_f, sim_w]))
-    rmse = np.sqrt(np.mean((felt - ref.perceived_scaled) ** 2, axis=0))
-    return float(np.sum(rmse / THRESHOLDS.as_array()))
-
-
-def fit_classical(config, platform, scenario, reference_scale: float = 0.5, margin: float = 0.005,
-                  scales=FREQUENCY_SCALES, max_gain: float = 1.0):
-    """Tune a classical washout to a scenario: break frequencies and gain (thesis E.2: re-tuned
-    "for every maneuver to achieve the best possible results").
-
-    For each multiplier in ``scales`` on the translational high-pass, washout and rotational
-    break frequencies (the tilt low-pass follows through ``w_lp = 2 w_hp``), :func:`tune` finds
-    the largest gain (<= ``max_gain``) that fits the legs' stroke, speed and acceleration; the
-    pair with the lowest :func:`perceived_error` wins.
-
-    Returns
-    -------
-    config : ClassicalConfig
-    table : list of dict
-        ``scale``, ``gain``, ``error`` of every candidate.
-    """
-    table, best = [], None
-    for scale in scales:
-        cand = dataclasses.replace(
-            config,
-            hp_frequency=tuple(scale * w for w in config.hp_frequency),
-            washout_frequency=tuple(scale * w for w in config.washout_frequency),
-            rot_frequency=tuple(scale * w for w in config.rot_frequency),
-            lp_frequency=None if config.lp_frequency is None else tuple(scale * w for w in config.lp_frequency))
-        tuned, report = tune(cand, platform, scenario, reference_scale=reference_scale, margin=margin,
-                             max_gain=max_gain, rtol=0.03)
-        if tuned.gain <= 0:
-            continue
-        err = perceived_error(tuned, platform, scenario, reference_scale)
-        table.append({"scale": scale, "gain": tuned.gain, "error": err})
-        if best is None or err < best[0]:
-            best = (err, tuned)
-    if best is None:
-        raise ConfigError("scenario", getattr(scenario, "name", scenario),
-                          "a drive that the classical washout can fit in the platform at some gain")
-    return best[1], table
