@@ -178,6 +178,7 @@ def test_cli_compare_on_a_random_drive_with_fit_none(tmp_path, capsys):
     ["--scenario-opt", "warp=3"],                   # not a parameter of random
     ["--scenario-opt", "seed=-2"],                  # not allowed
     ["--fit", "everything"],
+    ["--fit-trials", "0", "--fit", "drive"],        # a budget below 1
 ])
 def test_cli_compare_rejects_bad_flags(argv, tmp_path):
     base = ["compare", "--scenario", "random", "--mca", "null", "--no-known", "--out", str(tmp_path)]
