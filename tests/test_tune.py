@@ -265,6 +265,10 @@ def test_in_memory_drives_are_tuned_and_a_resume_on_other_data_refused(tmp_path)
         return TuneProblem("classical", space, ("yaw",), dt=DT, weights=YAW_ONLY, mca_options=YAW_OPTIONS,
                            scenarios={"yaw": _yaw_scenario(amplitude)})
 
+    import pickle
+
+    shipped = pickle.loads(pickle.dumps(problem(0.3)))     # what a Dask worker gets
+    assert shipped.drive_digest("yaw") == problem(0.3).drive_digest("yaw") != problem(0.31).drive_digest("yaw")
     result = run_tune(problem(0.3), 3, tmp_path, seed=1, in_process=True, workers=1, progress=False)
     assert [r["state"] for r in result.trials] == ["complete"] * 3
     assert set(result.trials[0]["drives"]) == {"yaw"}
