@@ -3,7 +3,7 @@
 For each drive the MCA runs in closed loop with the platform emulator
 (:func:`motioncue.simulation.simulate`) and its perceived motion is compared with the scaled
 perceived reference, channel by channel, as the comparison report judges it
-(:data:`motioncue.compare.JUDGED`: surge, sway and heave over the whole drive, roll, pitch and
+(:data:`JUDGED`, which :mod:`motioncue.compare` uses too: surge, sway and heave over the whole drive, roll, pitch and
 yaw where the reference is above its perception threshold). Each channel's RMSE is divided by
 the RMSE of the null MCA (``make("null")``, the platform standing still) on the same drive,
 so 1.0 means "no better than no motion" and 0 is perfect tracking. Only the channels the drive
@@ -42,12 +42,17 @@ from ..cueing.search_space import SearchSpace
 from ..platform import load_platform
 
 __all__ = ["ObjectiveWeights", "TuneProblem", "Infeasible", "prepare", "evaluate", "drive_score",
-           "build_mca", "base_config", "load_platform", "wrong_cue_seconds", "CHANNELS"]
+           "build_mca", "base_config", "load_platform", "wrong_cue_seconds", "scenario_digest",
+           "platform_key", "CHANNELS", "JUDGED"]
 
 #: Version of the score's definition; a stored study made with another is not resumed.
 OBJECTIVE_VERSION = 3
 #: The six perceived channels, in the order of the weights.
 CHANNELS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+#: Channels on which tracking is judged, here and in the comparison report: the translational
+#: ones over the whole drive, the rotational ones on their above-threshold parts (below
+#: threshold nobody feels them, thesis sec. 6.2); ``(channel, indicator suffix)``.
+JUDGED = (("surge", ""), ("sway", ""), ("heave", ""), ("roll", "_above"), ("pitch", "_above"), ("yaw", "_above"))
 
 
 @dataclass(frozen=True)
@@ -79,8 +84,8 @@ class TuneProblem:
     """The parameters searched."""
     drives: tuple[str, ...]
     """Built-in scenario names or recording files (CSV/Parquet)."""
-    platform: str = "davsi"
-    """Platform preset name or platform file."""
+    platform: Any = "davsi"
+    """Platform preset name or platform file, or a :class:`~motioncue.platform.StewartPlatform`."""
     dt: float = 0.01
     """Controller sample time [s]."""
     scale: float = 0.5
@@ -95,9 +100,55 @@ class TuneProblem:
     """Extra builder options (merged over the space's own ``builder_options``)."""
     null_rmse: tuple[tuple[float, ...], ...] = ()
     """Per drive, the null MCA's RMSE of each judged channel (filled by :func:`prepare`)."""
+    scenarios: dict[str, Any] = field(default_factory=dict)
+    """In-memory drives: drive name (as in ``drives``) -> :class:`~motioncue.scenarios.Scenario`,
+    used instead of loading the name (a recording already in memory, a synthetic drive)."""
+    base: Any = None
+    """The config every trial starts from; None: the config the MCA's builder makes."""
 
     def options(self) -> dict[str, Any]:
         return {**self.space.builder_options, **self.mca_options}
+
+    def drive_digest(self, source: str) -> str | None:
+        """A hash of an in-memory drive's data (None for a name or file): part of the cache
+        keys and of a stored study's signature, so different data is never mistaken for it."""
+        scenario = self.scenarios.get(source)
+        return None if scenario is None else scenario_digest(scenario)
+
+    def platform_key(self) -> Any:
+        """The platform as a hashable, JSON-able key: its name or file, or for a platform
+        object its name and a hash of its pickled state."""
+        return platform_key(self.platform)
+
+
+def scenario_digest(scenario) -> str:
+    """SHA-256 (first 16 hex digits) of a scenario's time, specific force and angular velocity."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name in ("t", "f", "omega"):
+        a = np.ascontiguousarray(np.asarray(getattr(scenario, name), dtype=float))
+        h.update(name.encode())
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
+def platform_key(platform) -> Any:
+    """See :meth:`TuneProblem.platform_key`."""
+    if isinstance(platform, str):
+        return platform
+    import hashlib
+    import pickle
+
+    # the geometry and the limits, not the whole object: it caches forward-kinematics state
+    state = pickle.dumps((platform.geometry, platform.limits))
+    return f"{getattr(platform, 'name', 'platform')}#{hashlib.sha256(state).hexdigest()[:16]}"
+
+
+def _load_platform(spec):
+    """A platform from a name or file (:func:`load_platform`), or the platform object itself."""
+    return load_platform(spec) if isinstance(spec, str) else spec
 
 
 class Infeasible(MotioncueError):
@@ -115,9 +166,12 @@ def _drive(problem: TuneProblem, source: str):
     from .. import scenarios
     from ..reference import ReferenceConfig, build_reference
 
-    key = (source, problem.dt, problem.scale, problem.prediction, problem.duration)
+    key = (source, problem.drive_digest(source), problem.dt, problem.scale, problem.prediction,
+           problem.duration)
     if key not in _DRIVES:
-        scenario = scenarios.load(source)
+        scenario = problem.scenarios.get(source)
+        if scenario is None:
+            scenario = scenarios.load(source)
         if problem.duration is not None:
             t0 = float(scenario.t[0])
             scenario = scenario.slice(t0, t0 + problem.duration)
@@ -136,19 +190,24 @@ def _base(problem: TuneProblem):
     from ..cueing import make
 
     options = problem.options()
-    key = (problem.mca, problem.platform, problem.dt, repr(sorted(options.items())))
+    key = (problem.mca, problem.platform_key(), problem.dt, repr(sorted(options.items())), repr(problem.base))
     if key not in _BASES:
-        platform = load_platform(problem.platform)
+        platform = _load_platform(problem.platform)
         mca = make(problem.mca, platform=platform, dt=problem.dt, **options)
         config = getattr(mca, "config", None)
         if config is None or not dataclasses.is_dataclass(config):
             raise ConfigError("--mca", problem.mca, "an MCA with a config dataclass to tune")
+        if problem.base is not None:
+            if type(problem.base) is not type(config):
+                raise ConfigError("tune base config", type(problem.base).__name__,
+                                  f"a {type(config).__name__} (the config of {problem.mca!r})")
+            config = problem.base
         _BASES[key] = (type(mca), config, platform)
     return _BASES[key]
 
 
 def base_config(problem: TuneProblem):
-    """The config every trial starts from (the builder's default for the MCA)."""
+    """The config every trial starts from (``problem.base``, else the builder's default for the MCA)."""
     return _base(problem)[1]
 
 
@@ -162,7 +221,6 @@ def build_mca(problem: TuneProblem, values: dict[str, float] | None):
 
 def _channel_errors(result) -> tuple[np.ndarray, np.ndarray]:
     """Judged RMSE and wrong-cue (false or spurious) seconds of each channel of a run."""
-    from ..compare import JUDGED
     from ..vestibular import THRESHOLDS
 
     ind = result.indicators()["tracking"]
@@ -229,10 +287,10 @@ def prepare(problem: TuneProblem) -> TuneProblem:
     """
     from ..cueing import make
 
-    platform = load_platform(problem.platform)
+    platform = _load_platform(problem.platform)
     nulls = []
     for source in problem.drives:
-        key = (source, problem.platform, problem.dt, problem.scale, problem.prediction, problem.duration)
+        key = (source, problem.drive_digest(source), problem.platform_key(), problem.dt, problem.scale, problem.prediction, problem.duration)
         if key not in _NULLS:
             rmse, _false = _channel_errors(_run(problem, source, make("null", dt=problem.dt), platform))
             _NULLS[key] = tuple(float(x) for x in rmse)
