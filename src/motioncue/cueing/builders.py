@@ -32,14 +32,30 @@ def _tuned(config, platform, scenario, reference, tune: bool, margin: float):
     return tuned
 
 
+def _with_shipped(mca: str, config, platform, overrides: dict):
+    """``config`` with the shipped preset of ``mca`` applied (:mod:`.shipped`), when there is
+    one for ``platform``; fields the caller set in ``overrides`` keep the caller's value."""
+    from . import shipped
+    from .preset_files import apply_params
+
+    if not shipped.applies_to(mca, platform):
+        return config
+    fields = {k: v for k, v in shipped.params(mca).items() if k not in overrides}
+    return apply_params(config, fields, owner=f"shipped {mca} preset params")
+
+
 @register("classical")
 def classical(platform, dt, scenario=None, reference=None, *, preset: str = "davsi", tune: bool = True,
-              margin: float = TUNING_MARGIN, **overrides):
-    """Classical washout (B.1), gain tuned to the scenario when one is given (the break
-    frequencies stay the preset's; ``motioncue.tune.fit.fit_classical`` fits them too)."""
+              margin: float = TUNING_MARGIN, shipped: bool = True, **overrides):
+    """Classical washout (B.1): the platform's preset (``preset``) with the shipped preset
+    made by ``motioncue tune`` applied (``shipped=False``: the preset alone; the shipped file
+    only applies on the platform it was tuned on), its gain tuned to the scenario when one is
+    given (``motioncue.tune.fit.fit_classical`` fits every parameter)."""
     from .washout.classical import ClassicalConfig, ClassicalWashout
 
     cfg = ClassicalConfig.preset(preset, dt=dt, **overrides)
+    if shipped and preset == "davsi":
+        cfg = _with_shipped("classical", cfg, platform, overrides)
     return ClassicalWashout(_tuned(cfg, platform, scenario, reference, tune, margin), platform=platform)
 
 
@@ -102,7 +118,7 @@ def nmpc_adaptive(name: str):
 @register("nmpc")
 def nmpc(platform, dt, scenario=None, reference=None, *, horizon: int | None = None,
          adaptive_weights: bool | None = None, solver: str | None = None, time_steps=None,
-         weights="tuned", feedback: str | None = None, **overrides):
+         weights="tuned", feedback: str | None = None, shipped: bool = True, **overrides):
     """Nonlinear MPC (chapter 1, appendix D).
 
     Parameters
@@ -122,6 +138,10 @@ def nmpc(platform, dt, scenario=None, reference=None, *, horizon: int | None = N
         that go with it (:func:`nmpc_adaptive`) unless ``adaptive=`` is given.
     feedback : {"advanced_step", "qp"}, optional
         ``SolverOptions.feedback`` (default: the advanced step).
+    shipped : bool
+        With ``weights="tuned"``, apply the shipped preset made by ``motioncue tune``
+        (:mod:`motioncue.cueing.shipped`) on the platform it was tuned on, when there is one;
+        False: the hand-written preset it started from.
     """
     from dataclasses import replace
 
@@ -130,6 +150,7 @@ def nmpc(platform, dt, scenario=None, reference=None, *, horizon: int | None = N
     from .nmpc.presets import default_integrator, default_time_steps
 
     tuned = isinstance(weights, str) and weights == "tuned"
+    asked = set(overrides)
     if isinstance(weights, str):
         overrides.setdefault("adaptive", nmpc_adaptive(weights))
         weights = nmpc_weights(weights)
@@ -138,6 +159,9 @@ def nmpc(platform, dt, scenario=None, reference=None, *, horizon: int | None = N
         overrides.setdefault("integrator", default_integrator())
     steps = default_time_steps(dt) if tuned else uniform_steps(50, dt)
     cfg = NMPCConfig(dt=dt, time_steps=steps, weights=weights, **overrides)
+    if tuned and shipped:
+        # the shipped preset (made by `motioncue tune` from the hand-written one above)
+        cfg = _with_shipped("nmpc", cfg, platform, asked)
     if time_steps is not None:
         cfg = replace(cfg, time_steps=tuple(time_steps))
     elif horizon is not None:
