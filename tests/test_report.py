@@ -145,6 +145,12 @@ def test_the_oracle_is_the_bar_not_a_competitor():
     ind["nmpc"] = _ind(0.14, 0.95, 0.15, 0.08)                      # 1.4x: fails
     out = {f["finding"]: f for f in findings(ind)}
     assert out["NMPC's surge and sway RMSE are within 1.3x of the oracle's"]["holds"] is False
+    # with the oracle's information (the known prediction) the NMPC is judged again, apart
+    known = {"nmpc": _ind(0.11, 0.97, 0.1, 0.08)}                   # 1.1x: holds
+    out = {f["finding"]: f for f in findings(ind, known)}
+    same = out["with the known prediction, NMPC's surge and sway RMSE are within 1.3x of the oracle's"]
+    assert same["holds"] is True and "1.10" in same["evidence"]     # 0.11 / 0.1
+    assert out["NMPC's surge and sway RMSE are within 1.3x of the oracle's"]["holds"] is False
 
 
 def test_the_report_says_what_was_fitted(written):

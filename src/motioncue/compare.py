@@ -10,7 +10,11 @@ that ran (a finding about an MCA that did not run is left out):
 3. the nonlinear MPC uses the most workspace (highest mean leg IQR, figure 15);
 4. the ``known`` prediction reduces the MPCs' delays (E.1.3);
 5. with the ``oracle`` run: the NMPC's surge and sway RMSE are within
-   :data:`ORACLE_BAR` of the offline optimum's.
+   :data:`ORACLE_BAR` of the offline optimum's;
+6. the same for the NMPC with the ``known`` prediction (when it ran): the oracle knows the
+   whole drive, so this separates what the controller loses from what the constant preview
+   does not know (on the slalom, measured: sway 6.1x the oracle's with the constant
+   prediction, 1.8x with the known one).
 
 The ``oracle`` (:mod:`motioncue.cueing.oracle`, the NMPC's problem solved over the whole drive
 with perfect knowledge) is the bar, not a competitor: it is left out of findings 1-3, and
@@ -182,16 +186,21 @@ def findings(indicators: dict[str, dict], known: dict[str, dict] | None = None) 
         out.append({"finding": "the known prediction reduces the MPCs' delays",
                     "holds": all(verdicts), "evidence": "; ".join(parts)})
 
-    # 5. NMPC close to the offline optimum
-    if "nmpc" in indicators and "oracle" in indicators:
-        ratios = oracle_ratios(indicators)["nmpc"]
-        judged = {ch: ratios[ch] for ch in ("surge", "sway") if ratios.get(ch) is not None}
-        if judged:
+    # 5. NMPC close to the offline optimum; 6. the same with the oracle's information (the
+    # known prediction): how much of the gap is the controller, how much the preview
+    if "oracle" in indicators:
+        for label, source in (("NMPC's", indicators), ("with the known prediction, NMPC's", known)):
+            if "nmpc" not in source:
+                continue
+            ratios = oracle_ratios({"nmpc": source["nmpc"], "oracle": indicators["oracle"]})["nmpc"]
+            judged = {ch: ratios[ch] for ch in ("surge", "sway") if ratios.get(ch) is not None}
+            if not judged:
+                continue
             text = ", ".join(
-                f"{ch} {_fmt(indicators['nmpc']['tracking'][ch]['rmse'])} / "
+                f"{ch} {_fmt(source['nmpc']['tracking'][ch]['rmse'])} / "
                 f"{_fmt(indicators['oracle']['tracking'][ch]['rmse'])} = {r:.2f}x"
                 for ch, r in judged.items())
-            out.append({"finding": f"NMPC's surge and sway RMSE are within {ORACLE_BAR:g}x of "
+            out.append({"finding": f"{label} surge and sway RMSE are within {ORACLE_BAR:g}x of "
                                    "the oracle's",
                         "holds": all(r <= ORACLE_BAR for r in judged.values()),
                         "evidence": text})
