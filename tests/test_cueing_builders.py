@@ -21,7 +21,7 @@ def test_nmpc_weight_presets():
         nmpc_weights("heavy")
 
 
-def test_make_nmpc_defaults_use_the_tuned_preset_and_table2_its_own(monkeypatch):
+def test_make_nmpc_defaults_use_the_shipped_preset_and_table2_its_own(monkeypatch):
     import motioncue.cueing.nmpc as nmpc_pkg
     from motioncue.cueing import make
     from motioncue.cueing.nmpc import AdaptiveWeights, CostWeights, presets
@@ -32,8 +32,21 @@ def test_make_nmpc_defaults_use_the_tuned_preset_and_table2_its_own(monkeypatch)
     make("nmpc")
     make("nmpc", weights="table2")
     make("nmpc", adaptive=AdaptiveWeights(mode="constant"))
-    assert built[0].weights == presets.default_weights()
-    assert built[0].adaptive == presets.default_adaptive()
+    make("nmpc", shipped=False)
+    # the default is the shipped preset (read here with tomllib, not through the package's
+    # reader) over the hand-written one; shipped=False is the hand-written one
+    import tomllib
+    from dataclasses import replace
+    from importlib import resources
+
+    path = resources.files("motioncue").joinpath("data", "presets", "nmpc.toml")
+    params = tomllib.loads(path.read_text())["params"]
+    tuple_fields = {k: tuple(v) if isinstance(v, list) else v for k, v in params["weights"].items()}
+    assert built[0].weights == replace(presets.default_weights(), **tuple_fields)
+    assert built[0].adaptive == replace(presets.default_adaptive(), **params["adaptive"])
+    assert built[0].weights != presets.default_weights()
+    assert built[3].weights == presets.default_weights()
+    assert built[3].adaptive == presets.default_adaptive()
     assert built[1].weights == CostWeights() and built[1].adaptive == AdaptiveWeights()
     assert built[2].adaptive == AdaptiveWeights(mode="constant")     # an explicit one wins
     assert built[0].constraints.rotation_excess   # the Table 1 bound beyond the vehicle
