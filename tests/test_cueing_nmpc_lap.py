@@ -1,9 +1,9 @@
 """The NMPC on the full circuit lap as a user gets it (``make("nmpc")``). One closed loop
 serves every check on it (the lap is the longest drive of the suite): Table 1's limit on the
 measured roll and pitch motion beyond the vehicle's own rotation, the legs' range, no
-emulator limit event, the hard tilt-rate bound, no solver failure. The same checks with the
-thesis' Table 2 weights are in ``test_cueing_nmpc_lap_table2.py`` (a file of its own, so
-that the two laps run on two test workers)."""
+emulator limit event, the hard tilt-rate bound, no solver failure. The same test functions
+run with the thesis' Table 2 weights in ``test_cueing_nmpc_lap_table2.py`` (a file of its
+own, so that the two laps run on two test workers)."""
 
 import pytest
 

@@ -1,26 +1,16 @@
-"""The NMPC on the full circuit lap with the thesis' Table 2 weights (``weights="table2"``).
-One closed loop serves every check on it: Table 1's limit on the measured roll and pitch
-motion beyond the vehicle's own rotation, the legs' range, no emulator limit event, the hard
-tilt-rate bound, no solver failure. The same checks on the default a user gets are in
-``test_cueing_nmpc_lap.py`` (a file of its own, so that the two laps run on two test
-workers)."""
+"""The checks of ``test_cueing_nmpc_lap.py`` on the full lap with the thesis' Table 2 weights
+(``weights="table2"``), in a file of its own so that the two laps (about 3 minutes each) run on
+two test workers. The test functions are the other file's, run here with this file's ``lap``."""
 
 import pytest
 
-from nmpc_helpers import SERVO_OVERSHOOT, check_constraints, excess_ratio, lap_run as run
+from nmpc_helpers import lap_run
+from test_cueing_nmpc_lap import (  # noqa: F401  (collected here, with the fixture below)
+    test_constraints_hold_on_the_lap, test_measured_attitude_rate_on_the_lap_stays_within_table_1)
 
 pytestmark = [pytest.mark.acados, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")
 def lap():
-    return run("table2")
-
-
-def test_measured_attitude_rate_on_the_lap_stays_within_table_1(lap):
-    assert excess_ratio(lap) <= 1.0 + SERVO_OVERSHOOT, excess_ratio(lap)
-    assert not lap.event_counts()
-
-
-def test_constraints_hold_on_the_lap(lap):
-    check_constraints(lap)
+    return lap_run("table2")
