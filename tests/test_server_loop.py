@@ -375,6 +375,11 @@ def test_fuzz_every_bad_packet_counted(platform):
             rem = t0 + k * DT - time.monotonic()
             if rem > 0:
                 time.sleep(rem)
+            else:
+                # this sender was descheduled: go on from now instead of catching up, so it
+                # never sends a burst of more than one slot's datagrams (a burst of 17 by one
+                # slot is dropped as overflow without any server overrun, seen once under load)
+                t0 = time.monotonic() - k * DT
         time.sleep(0.3)
         assert server._thread.is_alive()
         code, snap = http(server, "GET", "/status")
