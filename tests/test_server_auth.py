@@ -346,6 +346,12 @@ def _poll(rig, rate, duration):
     return int(ok), int(sent)
 
 
+def _skip_if_busy(p99: float, when: str) -> None:
+    if p99 >= 1e-3:
+        pytest.skip(f"the machine is too busy to measure: jitter p99 {1e3 * p99:.1f} ms without "
+                    f"polling {when} (>= 1 ms, half the budget)")
+
+
 @pytest.mark.xfail(strict=False, reason=(
     "open (issue 14 follow-up): in parallel runs of the suite the polled window's jitter p99 was "
     "2.8, 2.1 and 31 ms while the machine alone measured 1.2, 0.004 and 0.21 ms before it and "
@@ -362,9 +368,7 @@ def test_polling_status_at_500_per_second_leaves_the_tick_jitter_p99_under_2ms(r
     # 2 ms budget, the other core is busy (e.g. the other test worker's closed loops) and the
     # poller competes with the tick thread for one core, which measures the machine, not the
     # endpoint (seen on the 2-core VM: 1.2 ms without polling, 2.8 ms with it)
-    if base >= 1e-3:
-        pytest.skip(f"the machine is too busy to measure: jitter p99 {1e3 * base:.1f} ms without "
-                    "any polling (>= 1 ms, half the budget)")
+    _skip_if_busy(base, "before the polled window")
     ticks0 = rig.server.pipeline.counters["ticks"]
     overruns0 = rig.server.status.overruns
     ok, sent = _poll(rig, rate, duration)
@@ -377,9 +381,7 @@ def test_polling_status_at_500_per_second_leaves_the_tick_jitter_p99_under_2ms(r
     ticks0 = rig.server.pipeline.counters["ticks"]
     time.sleep(duration)
     after, _ = _jitter_p99(rig.server, rig.server.pipeline.counters["ticks"] - ticks0)
-    if after >= 1e-3:
-        pytest.skip(f"the machine became too busy to measure: jitter p99 {1e3 * after:.1f} ms "
-                    "without polling after the polled window (>= 1 ms, half the budget)")
+    _skip_if_busy(after, "after the polled window")
     assert ok >= 0.8 * rate * duration  # the load was really applied
     assert rig.server.status.overruns == overruns0
     assert p99 < 2e-3
