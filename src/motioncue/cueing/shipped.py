@@ -13,6 +13,7 @@ only hold on the platform they were tuned for; see :func:`applies_to`).
 
 from __future__ import annotations
 
+import functools
 from importlib import resources
 from typing import Any
 
@@ -33,8 +34,10 @@ def shipped_names() -> tuple[str, ...]:
     return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
 
 
+@functools.lru_cache(maxsize=None)
 def read(mca: str) -> dict[str, Any] | None:
-    """The parsed shipped preset of ``mca`` (None when there is none)."""
+    """The parsed shipped preset of ``mca`` (None when there is none); parsed once per
+    process (every ``make`` asks for it), so callers must not change what it returns."""
     from .preset_files import read_preset
 
     path = _file(mca)

@@ -211,11 +211,7 @@ def leg_accelerations(base_joints, platform_joints, p0_neutral, pose, pose_rate,
     pose, pose_rate, pose_accel : array_like, shape (..., 6)
         Pose [m, rad], its rate [m/s, rad/s] and its second derivative [m/s^2, rad/s^2].
     """
-    l, n, v_joint, a_joint = _joint_motion(base_joints, platform_joints, p0_neutral, pose,
-                                           pose_rate, pose_accel)
-    l_dot = np.einsum("...ij,...ij->...i", n, v_joint)
-    v_sq = np.einsum("...ij,...ij->...i", v_joint, v_joint)
-    return np.einsum("...ij,...ij->...i", n, a_joint) + (v_sq - l_dot**2) / l
+    return leg_motion(base_joints, platform_joints, p0_neutral, pose, pose_rate, pose_accel)[2]
 
 
 def leg_motion(base_joints, platform_joints, p0_neutral, pose, pose_rate,
