@@ -253,19 +253,28 @@ def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "co
 
 
 
-def _versus(new: dict | None, old: dict) -> dict | None:
-    """``new``'s total-step median and p99 over ``old``'s (None when either did not run)."""
+def _versus(new: dict | None, old: dict, rounds: list[tuple[dict, dict]] = ()) -> dict | None:
+    """``new``'s total-step median and p99 over ``old``'s (None when either did not run).
+
+    ``rounds``: further ``(old, new)`` pairs measured back to back (old first). On a shared VM
+    the load drifts between two child processes a minute apart, so the ratio reported is the
+    median over the grid's pair and these pairs of each pair's own ratio."""
     if new is None or "total" not in new or "total" not in old:
         return None
-    ratio = new["total"]["median_s"] / old["total"]["median_s"]
+    pairs = [(old, new)] + [(o, n) for o, n in rounds if "total" in o and "total" in n]
+    ratios = [n["total"]["median_s"] / o["total"]["median_s"] for o, n in pairs]
+    ratio = float(np.median(ratios))
     return {"config": new["config"], "versus": old["config"], "total": new["total"],
-            "median_ratio": ratio, "p99_ratio": new["total"]["p99_s"] / old["total"]["p99_s"],
+            "median_ratio": ratio, "median_ratios": ratios,
+            "p99_ratio": new["total"]["p99_s"] / old["total"]["p99_s"],
             "median_within_10_percent": ratio <= 1.10}
 
 
 def run(out_path, quick: bool = False) -> dict:
     """Measure every configuration (a few with ``quick``); write and return the JSON dict."""
     timing = {name: _child(name, quick) for name in TIMING if not quick or name in QUICK}
+    # two more back-to-back pairs of the product default and the configuration it replaced
+    rounds = [(_child("N50_Ts0.01", quick), _child("make_default", quick)) for _ in range(2)]
     rt = _child("N50_Ts0.01", quick, realtime=True)
     paced = {w: _child("N50_Ts0.01", quick, pace=w) for w in ("sleep", "spin")}
     breakdown = [_child(name, quick, prediction="breakdown")
@@ -295,7 +304,7 @@ def run(out_path, quick: bool = False) -> dict:
                                                         "priority", "paced", "loadavg_before")}
            for w, r in paced.items()},
         # the median step of make("nmpc") over the one it replaced, measured in this run
-        "product_default": _versus(timing.get("make_default"), default),
+        "product_default": _versus(timing.get("make_default"), default, rounds),
         "look_ahead_2s_best": None if best_ahead is None else
         {"config": best_ahead["config"], "total": best_ahead["total"],
          "feedback": best_ahead["feedback"]},
@@ -350,3 +359,7 @@ if __name__ == "__main__":
                   f" ms  qp {r['qp_iterations_median']:.0f}  load {r['loadavg_before'][0]:.1f}"
                   f"  {r['prediction'][:5]} rmse sway {r['rmse']['sway']:.3f}")
         print("meets:", res["meets"])
+        pd = res["product_default"]
+        if pd:
+            print(f"make('nmpc') over {pd['versus']}: median ratio {pd['median_ratio']:.3f} "
+                  f"(pairs {', '.join(f'{r:.3f}' for r in pd['median_ratios'])})")
