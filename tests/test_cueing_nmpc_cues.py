@@ -130,3 +130,28 @@ def test_a_lateral_drive_gives_no_pitch_and_no_surge_cue(slalom_runs):
         _rmse(nmpc, 0), _rmse(slalom_runs["classical"], 0))
     assert not nmpc.event_counts()
 
+
+
+def _wrong_rotation_seconds(res):
+    """Roll + pitch time [s] the driver feels a rotation above threshold that the vehicle's
+    (scaled) one is below (spurious) or opposite to (false); a sample counts once."""
+    from motioncue.tune.objective import wrong_cue_seconds
+    from motioncue.vestibular import THRESHOLDS
+
+    th = THRESHOLDS.as_array()[3:5]
+    return float(wrong_cue_seconds(res.series["ref_perceived_scaled"][:, 3:5],
+                                   res.perceived[:, 3:5], th, res.dt).sum())
+
+
+def test_tilting_for_a_slalom_makes_no_more_wrong_rotation_than_the_washout(slalom_runs):
+    """Issue 13: the rotation-excess bound alone let the platform roll at the vehicle's rate
+    plus Table 1's limit, above the canals' threshold on every reversal while the vehicle's
+    roll was below it (3.28 s of wrong roll and pitch on these 10 s against the washout's
+    0.54 s). The ceiling on the total rate (Constraints.rotation_ceiling) keeps it below
+    (0.04 s), and the sway cue stays better than the washout's (RMSE 0.98 against 1.11; 0.94
+    without the ceiling)."""
+    nmpc, classical = slalom_runs["nmpc"], slalom_runs["classical"]
+    wrong, washout = _wrong_rotation_seconds(nmpc), _wrong_rotation_seconds(classical)
+    assert wrong <= washout, (wrong, washout)
+    # the lateral cue that tilting is for is still the better one
+    assert _rmse(nmpc, 1) < _rmse(classical, 1), (_rmse(nmpc, 1), _rmse(classical, 1))

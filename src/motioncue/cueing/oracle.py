@@ -229,7 +229,7 @@ def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig |
     final = ca.Function("final", [zN, p, r], [cost_e, g_end])
     final_h = ca.Function("final_h", [zN, p, r], [ca.mtimes(jr_e.T, jr_e)])
     final_grad = ca.Function("final_grad", [zN, p, r], [ca.gradient(cost_e, zN)])
-    final_jac = ca.Function("final_jac", [zN], [ca.jacobian(g_end, zN)])
+    final_jac = ca.Function("final_jac", [zN, p], [ca.jacobian(g_end, zN)])
 
     # ---- the whole drive: stages mapped over N (one C loop, not N copies of the graph)
     nz, nzN = nx + nu + 2 * nsl, nx + 2 * nsl
@@ -251,7 +251,7 @@ def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig |
 
     grads = stage_grad.map(N)(Z, P[:, :N], REF[:, :N])
     jacs = stage_jac.map(N)(Z, P[:, :N])
-    grad_N, jac_N = final_grad(ZN, P[:, N], REF[:, N]), final_jac(ZN)
+    grad_N, jac_N = final_grad(ZN, P[:, N], REF[:, N]), final_jac(ZN, P[:, N])
     # the defect rows' -I on x_{k+1}: a constant sparse block below the stage diagonal
     ng_k = int(g_stage.shape[0])
     c_rows, c_cols = [], []

@@ -196,6 +196,13 @@ class Constraints:
     """Also bound the platform's total roll and pitch Euler rates minus the reference's
     (scaled vehicle) roll and pitch rates by the same limits (soft, exact L1 penalty), so the
     rotational part cannot tilt gravity faster than Table 1 either (see :mod:`.model`)."""
+    rotation_ceiling: float | None = 0.85
+    """Also bound the platform's total roll and pitch Euler rates by ``max(c * limit,
+    |omega_ref|)``, ``c`` this factor of the Table 1 limits (soft, exact L1 penalty; None:
+    off): while the vehicle's scaled rotation is below the canals' threshold the platform's is
+    too, so tilting never makes a rotation the driver feels and the vehicle does not have (a
+    spurious cue). Below 1 because the canals' response to a quick change of rate overshoots
+    the rate by a few percent (the Table 1 limits equal the thresholds)."""
     accel: tuple[float, float, float] | None = None
     """Bounds on |a_p| (surge, sway, heave) [m/s^2]; None: Table 3 (7.1, 7.1, 10)."""
     angular_accel: tuple[float, float, float] | None = None
@@ -215,6 +222,12 @@ class Constraints:
         if not isinstance(self.rotation_excess, bool):
             raise ConfigError("constraints.rotation_excess", self.rotation_excess,
                               "True or False")
+        if self.rotation_ceiling is not None:
+            c = positive_float("constraints.rotation_ceiling", self.rotation_ceiling)
+            if c > 1.0:
+                raise ConfigError("constraints.rotation_ceiling", self.rotation_ceiling,
+                                  "a factor in (0, 1] of the Table 1 limits, or None")
+            _set(self, "rotation_ceiling", c)
         _set(self, "leg_velocity_margin", positive_float(
             "constraints.leg_velocity_margin", self.leg_velocity_margin, unit="m/s",
             allow_zero=True))

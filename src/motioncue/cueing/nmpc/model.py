@@ -62,6 +62,16 @@ so whatever state produces it, the roll and pitch motion beyond what the vehicle
 rotation asks is as slow as Table 1 allows. The bound is soft (the L1/L2 slack penalties of
 the leg constraints, an exact penalty), because the measured rate at the first node can
 exceed it by the servo's overshoot; the hard bound on ``beta_tilt_dot`` stays (eq. 40).
+
+The excess bound alone still lets the platform roll at the vehicle's rate *plus* the limit:
+while the vehicle rotates below the threshold, the sum is above it, and the driver feels a
+rotation the car does not have (a spurious cue; the tilt of a slalom at the tilt-rate limit
+did this on every reversal). With ``Constraints.rotation_ceiling = c`` (the default 0.85) the
+total rate is bounded too, by the larger of ``c`` times the limit and the reference's own rate::
+
+    | beta_rot_dot + beta_tilt_dot |  <=  max(c * tilt_rate_limit, |omega_ref|)   (roll, pitch)
+
+written as the ratio of the two so that its bounds are constant (+-1, soft like the others).
 """
 
 from __future__ import annotations
@@ -304,6 +314,16 @@ class NMPCModel:
             lh += list(-tilt[:2])
             uh += list(tilt[:2])
             self.rotation_rows = slice(n0, n0 + 2)
+        #: rows of ``h`` that bound the total roll/pitch rate (empty if off)
+        self.ceiling_rows = slice(0, 0)
+        if c.rotation_ceiling is not None:
+            n0 = len(lh)
+            # scaled by its bound so the bound is constant: |rate| / max(c limit, |omega_ref|) <= 1
+            ceiling = ca.DM(c.rotation_ceiling * tilt[:2])
+            h.append(dbeta[0:2] / ca.fmax(ceiling, ca.fabs(p[2:4])))
+            lh += [-1.0, -1.0]
+            uh += [1.0, 1.0]
+            self.ceiling_rows = slice(n0, n0 + 2)
         if c.leg_velocity:
             vmax = self.leg_velocity_max - c.leg_velocity_margin
             if vmax <= 0:
@@ -486,5 +506,5 @@ class NMPCModel:
             "angular_accel_limits": self.angular_accel_limits.tolist(),
             "tilt_rate_limits": self.tilt_rate_limits.tolist(),
             "vestibular": [m.tolist() for m in self.vestibular_matrices],
-            "nx": self.nx, "nu": self.nu, "ny": self.ny, "nh": self.nh, "model_version": 4,
+            "nx": self.nx, "nu": self.nu, "ny": self.ny, "nh": self.nh, "model_version": 5,
         }
