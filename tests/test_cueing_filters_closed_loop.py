@@ -21,15 +21,10 @@ def builtin(name):
     return scenarios.get(name)
 
 
-#: The classical "davsi" preset cues the slalom's sway with the wrong sign overall (sway CC
-#: -0.34 in closed loop; its tune score on the first 10 s, 1.24, is worse than standing
-#: still): the preset needs the retuning of issue 15. Strict: a preset that fixes it makes
-#: this test pass and the mark must go.
-CLASSICAL_SLALOM = pytest.mark.xfail(strict=True, reason="the classical 'davsi' preset's sway cue on "
-                                     "the slalom has the wrong sign (CC < 0)")
-CASES = [pytest.param(kind, scenario, marks=CLASSICAL_SLALOM if (kind, scenario) == ("classical", "slalom")
-                      else ())
-         for scenario in ("slalom", "lap") for kind in ("classical", "optimal", "adaptive")]
+# The classical "davsi" preset alone cues the slalom's sway with the wrong sign overall (sway
+# CC -0.34 in closed loop); the shipped preset (issue 15, data/presets/classical.toml) fixed it,
+# which made the strict xfail that marked it fail, so the case is an ordinary one now.
+CASES = [(kind, scenario) for scenario in ("slalom", "lap") for kind in ("classical", "optimal", "adaptive")]
 
 
 @pytest.mark.parametrize(("kind", "scenario"), CASES)

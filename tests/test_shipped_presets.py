@@ -17,7 +17,7 @@ def _nmpc_config(platform, **options):
 
 def test_every_shipped_preset_records_how_it_was_made():
     names = shipped.shipped_names()
-    assert "nmpc" in names
+    assert {"nmpc", "classical"} <= set(names)
     for mca in names:
         rec = shipped.record(mca)
         assert rec["trials"] >= 1 and rec["complete"] >= 1 and rec["platform"] == "davsi"
@@ -35,6 +35,30 @@ def test_the_shipped_preset_applies_only_on_its_platform():
     assert _nmpc_config(davsi).weights != presets.default_weights()
     assert _nmpc_config(home).weights == presets.default_weights()
     assert _nmpc_config(davsi, shipped=False).weights == presets.default_weights()
+
+
+def test_the_shipped_classical_preset_is_the_tuned_file_over_the_davsi_preset():
+    import tomllib
+    from importlib import resources
+
+    from motioncue.cueing.washout.classical import ClassicalConfig
+
+    davsi, home = StewartPlatform.preset("davsi"), StewartPlatform.preset("home150")
+    # read here with tomllib, not through the package's reader
+    text = resources.files("motioncue").joinpath("data", "presets", "classical.toml").read_text()
+    fields = tomllib.loads(text)["params"]
+    got = make("classical", platform=davsi, dt=0.01).config
+    base = ClassicalConfig.preset("davsi", dt=0.01)
+    assert got.gain == pytest.approx(fields["gain"], rel=0, abs=0)
+    for name in ("hp_frequency", "washout_frequency", "rot_frequency", "max_tilt"):
+        assert getattr(got, name) == pytest.approx(tuple(fields[name]), rel=0, abs=0), name
+    # everything the tune did not search is the davsi preset's
+    assert got.hp_damping == base.hp_damping and got.tilt_lowpass == base.tilt_lowpass
+    assert make("classical", platform=davsi, dt=0.01, shipped=False).config == base
+    # on another platform the washout's gains do not carry over
+    assert make("classical", platform=home, dt=0.01).config == ClassicalConfig.preset("davsi", dt=0.01)
+    # a field the caller sets wins
+    assert make("classical", platform=davsi, dt=0.01, gain=0.3).config.gain == 0.3
 
 
 def test_a_field_the_caller_sets_wins_over_the_shipped_one():
