@@ -9,7 +9,9 @@ import pytest
 from motioncue import scenarios
 from motioncue.cli import main
 from motioncue.compare import compare, fit_descriptions, format_comparison, oracle_ratios
+from motioncue.cueing import make, shipped
 from motioncue.cueing.washout.classical import ClassicalConfig
+from motioncue.platform import StewartPlatform
 from motioncue.errors import ConfigError
 from motioncue.metrics import DEFAULT_MAX_DELAY
 from motioncue.simulation import _jsonable
@@ -22,8 +24,11 @@ def short():
 
 def test_fit_none_runs_the_classical_washout_on_its_preset(short):
     comp = compare(short, mcas=("null", "classical"), known=False, fit="none")
-    preset = ClassicalConfig.preset("davsi", dt=0.01)
+    # the builder's preset (the shipped tune over the "davsi" preset), not a fit to the drive
+    preset = make("classical", platform=StewartPlatform.preset("davsi"), dt=0.01, tune=False).config
     assert comp.results["classical"].metadata["mca"]["config"] == _jsonable(preset)
+    assert shipped.params("classical") and comp.results["classical"].metadata["mca"]["config"] != \
+        _jsonable(ClassicalConfig.preset("davsi", dt=0.01))
     assert comp.config["fit"] == "none"
     assert comp.config["fitted"]["classical"] == "presets, not fitted to the drive"
     assert comp.config["fitted"]["null"] == "nothing to fit"

@@ -234,9 +234,13 @@ def test_values_of_is_the_inverse_of_apply_clipped_into_the_ranges():
 
 
 def test_trial_zero_is_the_base_config_and_the_best_is_no_worse(reference_run):
-    # the yaw problem's base: the classical "davsi" preset's gain 0.55, inside [0.2, 4.0]
+    # the yaw problem's base: make("classical")'s gain (the shipped preset's 0.43 over the
+    # "davsi" preset's 0.55), inside [0.2, 4.0]
+    from motioncue.cueing import shipped
+
+    base_gain = shipped.params("classical").get("gain", 0.55)
     first = reference_run.trials[0]
-    assert first["number"] == 0 and first["params"] == {"gain": pytest.approx(0.55, rel=1e-12)}
+    assert first["number"] == 0 and first["params"] == {"gain": pytest.approx(base_gain, rel=1e-12)}
     assert reference_run.best["value"] <= first["value"]
     # the base config's train score is trial 0's (not evaluated again)
     assert reference_run.baseline["train"]["value"] == first["value"]
@@ -245,7 +249,7 @@ def test_trial_zero_is_the_base_config_and_the_best_is_no_worse(reference_run):
 def test_no_start_from_base_samples_trial_zero(yaw_drive, reference_run, tmp_path):
     sampled = run_tune(_gain_problem(yaw_drive), 1, tmp_path, seed=5, in_process=True, workers=2,
                        progress=False, start_from_base=False)
-    assert sampled.trials[0]["params"]["gain"] != pytest.approx(0.55, rel=1e-6)
+    assert sampled.trials[0]["params"]["gain"] != pytest.approx(reference_run.trials[0]["params"]["gain"], rel=1e-6)
     with pytest.raises(ConfigError, match="differs in: start_from_base"):
         run_tune(_gain_problem(yaw_drive), 1, tmp_path, seed=5, in_process=True, progress=False)
 

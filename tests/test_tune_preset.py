@@ -31,7 +31,8 @@ def test_make_applies_a_preset_file_and_skips_the_per_drive_fit(tmp_path):
     assert cfg.gain == pytest.approx(0.8, rel=1e-12)
     assert cfg.hp_frequency == pytest.approx((1.25, 1.25, 3.0), rel=1e-12)  # heave: the davsi 3.0
     assert cfg.max_tilt == pytest.approx((0.1, 0.1), rel=1e-12)
-    assert cfg.rot_frequency == pytest.approx((1.5, 1.5, 1.5), rel=1e-12)  # untouched davsi value
+    # a field the file does not set is the builder's default: the shipped preset's over davsi
+    assert cfg.rot_frequency == make("classical", tune=False).config.rot_frequency
     meta = read_preset(path)["tune"]
     assert meta["train"] == ["slalom", "braking"] and meta["trials"] == 12 and meta["seed"] == 3
 
