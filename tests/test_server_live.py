@@ -223,7 +223,10 @@ def test_perceived_platform_motion_agrees_with_simulate():
     ring.t, ring.pose, ring.ref = np.full(n + 1, np.nan), np.zeros((n + 1, 6)), np.full((n + 1, 6), np.nan)
     view.perceived = np.full((n + 1, 6), np.nan)
     scenario = scenarios.get("slalom")
-    mca = make("classical", platform=platform, dt=0.01, reference=ReferenceConfig())   # its presets
+    # the "davsi" preset, whose bounds are the observed ones above; the shipped preset's 7.9 rad/s
+    # translational high-pass puts more of the surge into the servos' lag (rms error 16 % of the
+    # channel's rms in surge, 13 % in sway: the same two paths, a faster command)
+    mca = make("classical", platform=platform, dt=0.01, reference=ReferenceConfig(), shipped=False)
     series = simulate(scenario, mca, platform, reference=ReferenceConfig(), duration=(n - 1) * 0.01).series
     for k in range(n):
         ring.record(0.01 * k, series["cmd_pose"][k], series["ref_perceived_scaled"][k])
