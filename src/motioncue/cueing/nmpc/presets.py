@@ -66,10 +66,12 @@ FINE, MEDIUM, COARSE = 10, 15, 16
 #: the Telban otolith's 62.5 rad/s pole below 0.032 s).
 MAX_STEP = 0.025
 
-#: Surge / sway (RMSE [m/s^2], CC [-]) of the default on each drive, measured 2026-12-17 in
-#: closed loop with the emulator (constant prediction, K = 0.5); the other MCAs' scores on the
-#: same drives are in docs/nmpc.md ("Scores of the default"). The surge step of the tests was
-#: not scored with the final preset (its tilt is checked by the tests).
+#: Surge / sway (RMSE [m/s^2], CC [-]) of this hand-written preset on each drive, measured
+#: 2026-12-17 in closed loop with the emulator (constant prediction, K = 0.5), before the rate
+#: ceiling and the shipped preset; the other MCAs' scores on the same drives are in
+#: docs/nmpc.md ("Scores of the default (hand-written preset, before the ceiling)"), the
+#: shipped default's in "Scores of the shipped default". The surge step of the tests was not
+#: scored with the final preset (its tilt is checked by the tests).
 SCORES: dict[str, dict[str, tuple[float, float]]] = {
     "step": {"surge": (0.243, 0.79)},
     "slalom": {"surge": (0.036, 0.90), "sway": (0.678, 0.93)},
