@@ -131,7 +131,6 @@ def test_a_lateral_drive_gives_no_pitch_and_no_surge_cue(slalom_runs):
     assert not nmpc.event_counts()
 
 
-
 def _wrong_rotation_seconds(res):
     """Roll + pitch time [s] the driver feels a rotation above threshold that the vehicle's
     (scaled) one is below (spurious) or opposite to (false); a sample counts once."""

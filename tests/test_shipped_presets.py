@@ -56,7 +56,7 @@ def test_the_shipped_classical_preset_is_the_tuned_file_over_the_davsi_preset():
     assert got.hp_damping == base.hp_damping and got.tilt_lowpass == base.tilt_lowpass
     assert make("classical", platform=davsi, dt=0.01, shipped=False).config == base
     # on another platform the washout's gains do not carry over
-    assert make("classical", platform=home, dt=0.01).config == ClassicalConfig.preset("davsi", dt=0.01)
+    assert make("classical", platform=home, dt=0.01).config == base
     # a field the caller sets wins
     assert make("classical", platform=davsi, dt=0.01, gain=0.3).config.gain == 0.3
 
@@ -69,7 +69,7 @@ def test_a_field_the_caller_sets_wins_over_the_shipped_one():
     assert _nmpc_config(davsi).integrator == presets.default_integrator()
 
 
-@pytest.mark.parametrize("mca", ["classical", "optimal", "adaptive", "lmpc"])
+@pytest.mark.parametrize("mca", ["optimal", "adaptive", "lmpc"])   # classical: tested above
 def test_mcas_without_a_shipped_preset_are_unchanged(mca):
     if mca in shipped.shipped_names():
         pytest.skip(f"{mca} has a shipped preset")

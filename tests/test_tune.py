@@ -249,7 +249,8 @@ def test_trial_zero_is_the_base_config_and_the_best_is_no_worse(reference_run):
 def test_no_start_from_base_samples_trial_zero(yaw_drive, reference_run, tmp_path):
     sampled = run_tune(_gain_problem(yaw_drive), 1, tmp_path, seed=5, in_process=True, workers=2,
                        progress=False, start_from_base=False)
-    assert sampled.trials[0]["params"]["gain"] != pytest.approx(reference_run.trials[0]["params"]["gain"], rel=1e-6)
+    base_gain = reference_run.trials[0]["params"]["gain"]
+    assert sampled.trials[0]["params"]["gain"] != pytest.approx(base_gain, rel=1e-6)
     with pytest.raises(ConfigError, match="differs in: start_from_base"):
         run_tune(_gain_problem(yaw_drive), 1, tmp_path, seed=5, in_process=True, progress=False)
 
