@@ -216,6 +216,57 @@ def test_advanced_step_solves_the_qp_where_a_leg_would_pass_its_margin(coarse_mc
     np.testing.assert_allclose(c.legs, b.legs, rtol=0, atol=1e-6)
 
 
+def _projected_roll_rate(mca, rot_rate, tilt_rate, omega_ref, push):
+    """Total roll Euler rate [deg/s] at node 1 after :meth:`NonlinearMPC._project` of an
+    input that pushes the rotational roll acceleration to ``push`` (+1 / -1) times its bound,
+    from roll rates ``rot_rate`` + ``tilt_rate`` [deg/s], node 1 asked to cue ``omega_ref``."""
+    m, h = mca.model, mca.config.time_steps[0]
+    x0 = m.state_from_pose(np.zeros(6), np.deg2rad([0, 0, 0, rot_rate + tilt_rate, 0, 0]),
+                           tilt_rate=np.deg2rad([tilt_rate, 0.0]))
+    u = np.zeros(m.nu)
+    u[m.iu.rot.start] = push * m.ubu[m.iu.rot.start]
+    saved = mca._params.copy()
+    try:
+        mca._params[1, 2:4] = np.deg2rad([omega_ref, 0.0])
+        v = mca._project(x0, u)
+    finally:
+        mca._params[:] = saved
+    total = m.pose_of(x0)[1][3] + h * (v[m.iu.rot.start] + v[m.iu.tilt.start])
+    return float(np.rad2deg(total))
+
+
+def test_projected_predictor_keeps_the_total_roll_rate_under_the_ceiling(coarse_mca):
+    """Issue 13: the tangential predictor's input is projected on the rate ceiling too (not
+    only on the band around the reference), so the first interval ends at c x Table 1."""
+    m = coarse_mca.model
+    lim = float(np.rad2deg(m.tilt_rate_limits[0]))
+    c = coarse_mca.config.constraints.rotation_ceiling
+    # the rotational acceleration bound alone would take it past Table 1 in one interval
+    assert np.rad2deg(m.ubu[m.iu.rot.start]) * coarse_mca.config.time_steps[0] > lim
+    np.testing.assert_allclose(_projected_roll_rate(coarse_mca, 0.0, 2.0, 0.0, +1), c * lim,
+                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_projected_roll_rate(coarse_mca, 0.0, 2.0, 0.0, -1), -c * lim,
+                               rtol=0, atol=1e-9)
+
+
+def test_projection_only_pushes_a_rate_outside_the_bands_back(coarse_mca):
+    """The rows are soft: a rate already past the ceiling may not grow but is not forced
+    back in one interval; with a vehicle rotation above the ceiling the band is the
+    reference's rate, and Table 1 below it."""
+    m, h = coarse_mca.model, coarse_mca.config.time_steps[0]
+    lim = float(np.rad2deg(m.tilt_rate_limits[0]))
+    step = float(np.rad2deg(m.ubu[m.iu.rot.start])) * h
+    np.testing.assert_allclose(_projected_roll_rate(coarse_mca, 4.0, 0.0, 0.0, +1), 4.0,
+                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_projected_roll_rate(coarse_mca, 4.0, 0.0, 0.0, -1), 4.0 - step,
+                               rtol=0, atol=1e-9)
+    omega = 5.0                               # above c x Table 1 and Table 1
+    np.testing.assert_allclose(_projected_roll_rate(coarse_mca, 3.0, 0.0, omega, +1), omega,
+                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_projected_roll_rate(coarse_mca, 3.0, 0.0, omega, -1),
+                               max(omega - lim, 3.0 - step), rtol=0, atol=1e-9)
+
+
 def test_shift_is_exact_for_a_trajectory_linear_in_time(platform):
     from motioncue.cueing.nmpc import graded_steps
 

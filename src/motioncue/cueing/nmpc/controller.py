@@ -396,25 +396,49 @@ class NonlinearMPC:
         """The tangential predictor can leave the QP's feasible set where the active set
         changes: clip the input to its bounds and the tilt acceleration so that the tilt rate
         at the end of the first interval stays within Table 1 (eq. 40 holds whatever the
-        predictor says)."""
+        predictor says), then the rotational acceleration so that the total roll/pitch rate
+        there stays in the bands of ``Constraints.rotation_excess`` and ``.rotation_ceiling``."""
         m = self.model
         v = np.clip(u, m.lbu, m.ubu)
         rate, lim, h = x0[m.idx.beta_tilt_dot], m.tilt_rate_limits, self.config.time_steps[0]
         it = m.iu.tilt
         v[it] = np.clip(v[it], (-lim - rate) / h, (lim - rate) / h)
-        if m.rotation_rows.stop > m.rotation_rows.start:
-            # the roll/pitch rate beyond the reference at node 1 too (soft in the QP: only
-            # pushed towards the band, never past the acceleration bounds)
+        bands = self._rate_bands(x0)
+        if bands is not None:
+            lo, hi = bands
+            total = m.pose_of(x0)[1][3:5]
             ir = np.arange(m.iu.rot.start, m.iu.rot.start + 2)
-            e = m.rotation_excess(x0, self._params[1, 2:4])
-            lim2 = lim[:2]
             tilt_acc = v[it][:2]
-            lo = np.minimum((-lim2 - e) / h, 0.0) - tilt_acc
-            hi = np.maximum((lim2 - e) / h, 0.0) - tilt_acc
+            lo = (lo - total) / h - tilt_acc
+            hi = (hi - total) / h - tilt_acc
             v[ir] = np.clip(np.clip(v[ir], lo, hi), m.lbu[ir], m.ubu[ir])
         if np.any(np.abs(v - u) > 1e-9):
             self.counters["feedback_projected"] += 1
         return v
+
+    def _rate_bands(self, x0: np.ndarray):
+        """``(lo, hi)``: the total roll/pitch Euler rate at node 1 [rad/s] that both the
+        rotation-excess and the ceiling rows allow for node 1's reference rotation (None
+        without them). The rows are soft in the QP, so a rate already outside a band is only
+        pushed towards it: each band is widened to hold ``x0``'s rate, which therefore lies in
+        their intersection (never empty)."""
+        m = self.model
+        c = self.config.constraints
+        omega = self._params[1, 2:4]
+        lim = m.tilt_rate_limits[:2]
+        lo, hi = np.full(2, -np.inf), np.full(2, np.inf)
+        total = m.pose_of(x0)[1][3:5]
+        found = False
+        if m.rotation_rows.stop > m.rotation_rows.start:
+            lo = np.maximum(lo, np.minimum(omega - lim, total))
+            hi = np.minimum(hi, np.maximum(omega + lim, total))
+            found = True
+        if m.ceiling_rows.stop > m.ceiling_rows.start:
+            bound = np.maximum(c.rotation_ceiling * lim, np.abs(omega))
+            lo = np.maximum(lo, np.minimum(-bound, total))
+            hi = np.minimum(hi, np.maximum(bound, total))
+            found = True
+        return (lo, hi) if found else None
 
     def _predictor_leaves_limits(self, x0: np.ndarray, u: np.ndarray) -> bool:
         """Whether ``u`` takes a leg past half of the planned margin of its stroke or speed
