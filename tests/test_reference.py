@@ -83,3 +83,59 @@ def test_bad_settings_name_the_field():
         ReferenceConfig(prediction="oracle")
     with pytest.raises(ConfigError, match="prediction"):
         prediction("clairvoyant")
+
+
+def _ramp(slope=0.8, n=400, dt=0.01):
+    """Surge force rising at ``slope`` [m/s^3], roll rate at slope / 10 [rad/s^2]."""
+    t = np.arange(n) * dt
+    f = np.tile([0.0, 0.0, -G], (n, 1))
+    f[:, 0] = slope * t
+    omega = np.zeros((n, 3))
+    omega[:, 0] = 0.1 * slope * t
+    return Drive(t, f, omega)
+
+
+def test_trend_prediction_follows_a_ramp_then_holds_where_it_leads():
+    """On a ramp the backward difference is the slope exactly: the preview is
+    now + slope T (1 - exp(-tau / T)), the ramp itself for tau << T, now + slope T far out."""
+    cfg = ReferenceConfig(scale=0.5, prediction="trend", trend_time=0.4, trend_window=0.05)
+    ref = build_reference(_ramp(), cfg)
+    offsets = np.arange(0, 201) * 0.01
+    k = 200
+    pv = prediction("trend", cfg).preview(ref, k, offsets)
+    slope = 0.5 * 0.8                                   # the scaled force's slope [m/s^3]
+    expected = ref.f_scaled[k, 0] + slope * 0.4 * (1.0 - np.exp(-offsets / 0.4))
+    np.testing.assert_allclose(pv.f[:, 0], expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pv.omega[:, 0], ref.omega_scaled[k, 0]
+                               + 0.1 * slope * 0.4 * (1.0 - np.exp(-offsets / 0.4)), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pv.f[:, 2], -G, rtol=0, atol=1e-12)   # gravity has no trend
+    np.testing.assert_allclose(pv.f[0], ref.f_scaled[k], rtol=0, atol=0)   # tau = 0: today
+    np.testing.assert_allclose(pv.perceived[0], ref.perceived_scaled[k], rtol=0, atol=0)
+    # first steps: on the ramp to first order (error slope tau^2 / (2 T))
+    np.testing.assert_allclose(pv.f[1, 0], ref.f_scaled[k + 1, 0], rtol=0, atol=slope * 0.01**2 / 0.8 + 1e-12)
+
+
+def test_trend_prediction_is_the_constant_one_on_a_steady_signal_and_at_the_start():
+    n = 400
+    f = np.tile([0.0, 1.5, -G], (n, 1))
+    omega = np.tile([0.0, 0.0, 0.1], (n, 1))
+    ref = build_reference(Drive(np.arange(n) * 0.01, f, omega), ReferenceConfig(prediction="trend"))
+    offsets = np.arange(0, 51) * 0.01
+    for k in (0, 300):
+        trend = prediction("trend").preview(ref, k, offsets)
+        const = prediction("constant").preview(ref, k, offsets)
+        np.testing.assert_allclose(trend.f, const.f, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(trend.omega, const.omega, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(prediction("trend").preview(ref, 0, offsets).perceived,
+                               prediction("constant").preview(ref, 0, offsets).perceived, rtol=0, atol=0)
+    # at k = 0 there is no past: held, whatever the signal does next
+    ramp = build_reference(_ramp())
+    np.testing.assert_allclose(prediction("trend").preview(ramp, 0, offsets).f,
+                               np.tile(ramp.f_scaled[0], (51, 1)), rtol=0, atol=0)
+
+
+def test_trend_settings_are_checked_by_name():
+    with pytest.raises(ConfigError, match="reference.trend_time"):
+        ReferenceConfig(prediction="trend", trend_time=0.0)
+    with pytest.raises(ConfigError, match="reference.trend_window"):
+        ReferenceConfig(trend_window=float("nan"))

@@ -29,7 +29,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dt", type=float, default=0.01, help="controller sample time [s] (default 0.01)")
     p.add_argument("--scale", type=float, default=0.5,
                    help="scaling K of the non-gravity specific force and of the angular velocity [-] (default 0.5)")
-    p.add_argument("--prediction", choices=("constant", "known"), default="constant",
+    p.add_argument("--prediction", choices=("constant", "known", "trend"), default="constant",
                    help="reference prediction over the MPC horizon (default constant)")
     p.add_argument("--duration", type=float, default=None, help="simulate only the first S seconds [s]")
     p.add_argument("--resample", action="store_true",

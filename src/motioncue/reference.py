@@ -11,7 +11,9 @@ frame) this module makes what every MCA tracks:
    signals; both are kept, the unscaled one for the indicators against the real car;
 3. **prediction** over an MCA's horizon behind one interface, :class:`Prediction`:
    ``"constant"`` holds the current sample over the horizon (the thesis' default, section
-   4.3) and ``"known"`` reads the true future of the scenario (the thesis' "Known", E.1.3).
+   4.3), ``"known"`` reads the true future of the scenario (the thesis' "Known", E.1.3) and
+   ``"trend"`` continues the current sample's recent trend for a short while (causal, like
+   "constant"; the thesis' section 6 proposes a prediction strategy against the MPCs' delay).
 
 Offline, :func:`build_reference` computes everything for a whole scenario at once; online (the
 server), :class:`ReferenceGenerator` gives the same numbers one sample at a time.
@@ -39,12 +41,14 @@ __all__ = [
     "Prediction",
     "ConstantPrediction",
     "KnownPrediction",
+    "TrendPrediction",
+    "trend_extrapolate",
     "prediction",
     "PREDICTIONS",
 ]
 
-PredictionName = Literal["constant", "known"]
-PREDICTIONS: tuple[str, ...] = ("constant", "known")
+PredictionName = Literal["constant", "known", "trend"]
+PREDICTIONS: tuple[str, ...] = ("constant", "known", "trend")
 
 
 @dataclass(frozen=True)
@@ -61,8 +65,12 @@ class ReferenceConfig:
         Vestibular parameter set ("telban", "reid", "ormsby").
     method : {"tustin", "zoh"}
         Discretisation of the vestibular model.
-    prediction : {"constant", "known"}
+    prediction : {"constant", "known", "trend"}
         Prediction strategy over the MCA's horizon.
+    trend_time : float
+        ``"trend"``: how long the current trend is believed [s] (:class:`TrendPrediction`).
+    trend_window : float
+        ``"trend"``: the span of the backward difference that measures the trend [s].
     g : float
         Gravity [m/s^2].
     """
@@ -72,6 +80,8 @@ class ReferenceConfig:
     vestibular: str = "telban"
     method: Literal["tustin", "zoh"] = "tustin"
     prediction: PredictionName = "constant"
+    trend_time: float = 0.5
+    trend_window: float = 0.05
     g: float = GRAVITY
 
     def __post_init__(self):
@@ -85,6 +95,8 @@ class ReferenceConfig:
         choice("reference.vestibular", self.vestibular, ("telban", "reid", "ormsby"))
         choice("reference.method", self.method, ("tustin", "zoh"))
         choice("reference.prediction", self.prediction, PREDICTIONS)
+        positive_float("reference.trend_time", self.trend_time, unit="s")
+        positive_float("reference.trend_window", self.trend_window, unit="s")
         positive_float("reference.g", self.g, unit="m/s^2")
 
     @property
@@ -250,7 +262,56 @@ class KnownPrediction:
                        perceived=at(reference.perceived_scaled))
 
 
-def prediction(name: str) -> Prediction:
-    """The prediction strategy called ``name`` ("constant" or "known")."""
+def trend_extrapolate(now, before, lag: float, offsets, time_constant: float) -> np.ndarray:
+    """``now + slope * T (1 - exp(-tau / T))`` at the horizon offsets ``tau`` (M,): the current
+    value (..., n) continued along the backward-difference slope ``(now - before) / lag``,
+    which is believed for about ``T = time_constant`` seconds and then held (M, n). With
+    ``lag == 0`` (the first sample) the value is held."""
+    now = np.asarray(now, dtype=float)
+    tau = np.asarray(offsets, dtype=float)
+    if lag <= 0.0:
+        return np.broadcast_to(now, (tau.size,) + now.shape).copy()
+    slope = (now - np.asarray(before, dtype=float)) / lag
+    reach = time_constant * -np.expm1(-tau / time_constant)
+    return now + reach.reshape((-1,) + (1,) * now.ndim) * slope
+
+
+class TrendPrediction:
+    """Continue the current sample's recent trend over the horizon, for a while (``"trend"``).
+
+    Causal, like :class:`ConstantPrediction`: the slope is the backward difference over the
+    last ``window`` seconds, and the preview at ``tau`` seconds ahead is the current value plus
+    that slope times ``T (1 - exp(-tau / T))`` (``T = time_constant``): the first samples
+    follow the trend, the far ones hold the value it leads to, ``slope T`` beyond today's.
+    The constant prediction is ``T -> 0``. A force that is rising is expected to rise a little
+    further, one that is falling to fall: the MPC sees a slalom's reversal coming a few tenths
+    of a second before it happens instead of after. The difference amplifies noise by about
+    ``T / window`` (10 with the defaults), so a noisy recording wants a longer window.
+    """
+
+    name = "trend"
+
+    def __init__(self, time_constant: float = 0.5, window: float = 0.05):
+        self.time_constant = positive_float("reference.trend_time", time_constant, unit="s")
+        self.window = positive_float("reference.trend_window", window, unit="s")
+
+    def preview(self, reference: Reference, k: int, offsets: np.ndarray) -> Preview:
+        offsets = np.asarray(offsets, dtype=float)
+        j = max(k - max(1, int(round(self.window / reference.dt))), 0)
+        lag = (k - j) * reference.dt
+
+        def ahead(a):
+            return trend_extrapolate(a[k], a[j], lag, offsets, self.time_constant)
+
+        return Preview(t=reference.t[k] + offsets, f=ahead(reference.f_scaled),
+                       omega=ahead(reference.omega_scaled), perceived=ahead(reference.perceived_scaled))
+
+
+def prediction(name: str, config: ReferenceConfig | None = None) -> Prediction:
+    """The prediction strategy called ``name`` ("constant", "known" or "trend"; the trend's
+    time constant and window from ``config``, else their defaults)."""
     choice("prediction", name, PREDICTIONS)
+    if name == "trend":
+        config = config or ReferenceConfig()
+        return TrendPrediction(config.trend_time, config.trend_window)
     return ConstantPrediction() if name == "constant" else KnownPrediction()

@@ -253,7 +253,7 @@ def simulate(
     n = len(ref)
     if duration is not None:
         n = min(n, int(round(duration / dt)) + 1)
-    predictor = prediction(ref.config.prediction)
+    predictor = prediction(ref.config.prediction, ref.config)
     horizon = np.asarray(mca.horizon, dtype=float)
     emu = PlatformEmulator(platform, dt, emulator)
     state = emu.reset()

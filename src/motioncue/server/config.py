@@ -593,7 +593,8 @@ class ServerConfig:
             raise ConfigError("realtime_priority", self.realtime_priority, "an integer 1..99 (SCHED_FIFO)", source)
         if self.reference.prediction != "constant":
             raise ConfigError("reference.prediction", self.reference.prediction,
-                              "'constant' (a live server cannot read the future)", source)
+                              "'constant' (a live server cannot read the future; 'trend' is "
+                              "offline only so far)", source)
         for part in (self.input, self.output, self.control, self.safety, self.limiter,
                      self.status, self.recording):
             part.validate(source)

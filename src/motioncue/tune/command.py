@@ -50,7 +50,7 @@ def add_tune_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dt", type=float, default=0.01, help="controller sample time [s] (default 0.01)")
     p.add_argument("--scale", type=float, default=0.5,
                    help="scaling K of the non-gravity specific force and the angular velocity [-] (default 0.5)")
-    p.add_argument("--prediction", choices=("constant", "known"), default="constant",
+    p.add_argument("--prediction", choices=("constant", "known", "trend"), default="constant",
                    help="reference prediction over an MPC's horizon (default constant)")
     p.add_argument("--no-start-from-base", action="store_true",
                    help="sample trial 0 too (default: trial 0 is the base config's own values, so the "
