@@ -139,3 +139,33 @@ def test_trend_settings_are_checked_by_name():
         ReferenceConfig(prediction="trend", trend_time=0.0)
     with pytest.raises(ConfigError, match="reference.trend_window"):
         ReferenceConfig(trend_window=float("nan"))
+
+
+@pytest.mark.parametrize("name", ["constant", "trend"])
+def test_online_preview_matches_the_offline_prediction(name):
+    """The server's preview (ReferenceGenerator.preview, one sample at a time) is the offline
+    strategy's on the whole drive, sample by sample, including the first ones of the window."""
+    d = drive(n=300)
+    cfg = ReferenceConfig(scale=0.5, prediction=name)
+    ref = build_reference(d, cfg)
+    gen = ReferenceGenerator(cfg, d.dt)
+    strategy = prediction(name, cfg)
+    offsets = np.array([0.0, 0.01, 0.05, 0.2, 1.0, 2.0])
+    for k in range(len(ref)):
+        gen.step(d.f[k], d.omega[k])
+        online = gen.preview(ref.t[k], offsets)
+        offline = strategy.preview(ref, k, offsets)
+        for field in ("t", "f", "omega", "perceived"):
+            np.testing.assert_allclose(getattr(online, field), getattr(offline, field),
+                                       rtol=0, atol=1e-9, err_msg=f"{field} at k={k}")
+    gen.reset()                       # a reset forgets the trend's past
+    gen.step(d.f[200], d.omega[200])
+    np.testing.assert_allclose(gen.preview(0.0, offsets).f, np.tile(ref.f_scaled[200], (6, 1)),
+                               rtol=0, atol=1e-12)
+
+
+def test_online_preview_refuses_the_known_prediction():
+    gen = ReferenceGenerator(ReferenceConfig(prediction="known"), 0.01)
+    gen.step([0.0, 0.0, -G], [0.0, 0.0, 0.0])
+    with pytest.raises(ConfigError, match="reference.prediction"):
+        gen.preview(0.0, [0.0, 0.1])

@@ -59,6 +59,7 @@ BAD = [
     ('[reference]\nscale = 3.0', "reference.scale"),
     ('[reference]\nprediction = "known"', "reference.prediction"),
     ('[reference]\nvestibular = "martian"', "reference.vestibular"),
+    ('[reference]\nprediction = "trend"\ntrend_time = -1.0', "reference.trend_time"),
     ('input = 3', "input"),
 ]
 
@@ -290,3 +291,11 @@ def test_unknown_mca_options_are_refused_at_load_naming_the_allowed_keys():
     assert cfg.mca_options == {"horizon": 20}
     # an option the builder reads from the MCA's own config class is known too
     ServerConfig.from_dict({"mca": "classical", "mca_options": {"tune": False}})
+
+
+def test_the_trend_prediction_is_accepted_live(tmp_path):
+    """Causal, so a live server may run it (the known one stays refused, above)."""
+    path = tmp_path / "trend.toml"
+    path.write_text('[reference]\nprediction = "trend"\ntrend_time = 0.3\n')
+    c = load_config(path)
+    assert c.reference.prediction == "trend" and c.reference.trend_time == 0.3

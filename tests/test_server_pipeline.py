@@ -113,6 +113,35 @@ def test_cueing_ticks_equal_simulate(platform, slalom, name, n):
     np.testing.assert_allclose(np.array([o.pose for o in out]), res.series["cmd_pose"], rtol=0, atol=1e-9)
 
 
+def test_the_trend_prediction_runs_live_as_in_simulate(platform, slalom):
+    """With ``[reference] prediction = "trend"`` the live LMPC gets the offline strategy's
+    preview: its commands equal simulate()'s with the same reference config."""
+    from motioncue.reference import ReferenceConfig
+    from motioncue.server.pipeline import build_mca
+
+    n = 150
+    sc = Slice(250, n, slalom)
+    cfg = ServerConfig.from_dict({**config(fade_in=False).to_dict(), "mca": "lmpc",
+                                  "reference": {"prediction": "trend"}})
+    try:
+        pipe = CueingPipeline(cfg, platform=platform, mca=build_mca(cfg, platform))
+    except ImportError as exc:  # SolverUnavailableError is an ImportError
+        pytest.skip(f"lmpc: {exc}")
+    d = Driver(pipe)
+    d.until(Phase.WAITING)
+    k0 = len(d.out)
+    for k in range(n):
+        pipe.feed(encode_native(k, sc.t[k], sc.f[k], sc.omega[k]), d.now)
+        d.tick()
+    trend = simulate(sc, make_mca("lmpc", platform), platform,
+                     reference=ReferenceConfig(prediction="trend"))
+    const = simulate(sc, make_mca("lmpc", platform), platform)
+    legs = np.array([o.legs for o in d.out[k0:]])
+    np.testing.assert_allclose(legs, platform.leg_lengths(trend.series["cmd_pose"]), rtol=0, atol=1e-9)
+    # and the strategy matters: the constant prediction's commands differ
+    assert np.abs(legs - platform.leg_lengths(const.series["cmd_pose"])).max() > 1e-4
+
+
 def test_command_feedback_gives_the_same_commands_for_state_free_mcas(platform, slalom):
     # the classical washout never reads the measured state, so both feedbacks must agree exactly
     runs = []

@@ -21,6 +21,7 @@ server), :class:`ReferenceGenerator` gives the same numbers one sample at a time
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
@@ -95,8 +96,9 @@ class ReferenceConfig:
         choice("reference.vestibular", self.vestibular, ("telban", "reid", "ormsby"))
         choice("reference.method", self.method, ("tustin", "zoh"))
         choice("reference.prediction", self.prediction, PREDICTIONS)
-        positive_float("reference.trend_time", self.trend_time, unit="s")
-        positive_float("reference.trend_window", self.trend_window, unit="s")
+        # stored as the numbers they were checked as (a "0.5" from a file becomes 0.5)
+        for name in ("trend_time", "trend_window"):
+            object.__setattr__(self, name, positive_float(f"reference.{name}", getattr(self, name), unit="s"))
         positive_float("reference.g", self.g, unit="m/s^2")
 
     @property
@@ -207,15 +209,40 @@ class ReferenceGenerator:
         self.config = config
         self.dt = positive_float("dt", dt, unit="s")
         self._model = config.vestibular_model(self.dt)
+        # the samples the causal predictions look back on: today's, and the trend window's start
+        lag = max(1, int(round(config.trend_window / self.dt))) if config.prediction == "trend" else 0
+        self._past: deque = deque(maxlen=lag + 1)
 
     def reset(self) -> None:
         self._model.reset()
+        self._past.clear()
 
     def step(self, f, omega) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Scaled specific force (3), scaled angular velocity (3) and perceived reference (6)."""
         f_s, omega_s = scale_signals(f, omega, self.config.scale, self.config.rotation_scale, self.config.g)
         perceived = self._model.step(np.concatenate([f_s, omega_s]))
+        self._past.append((f_s, omega_s, perceived))
         return f_s, omega_s, perceived
+
+    def preview(self, t: float, offsets) -> Preview:
+        """The preview of the last :meth:`step` at the times ``t + offsets`` by the config's
+        prediction: the same numbers as :class:`ConstantPrediction` or :class:`TrendPrediction`
+        on :func:`build_reference`. ``"known"`` needs the future and is refused."""
+        if self.config.prediction == "known":
+            raise ConfigError("reference.prediction", "known", "'constant' or 'trend' (an online "
+                              "reference cannot read the future)")
+        if not self._past:
+            raise ConfigError("reference", "no sample yet", "step() before preview()")
+        offsets = np.asarray(offsets, dtype=float)
+        now, before = self._past[-1], self._past[0]
+        lag = (len(self._past) - 1) * self.dt
+        if self.config.prediction == "constant" or lag == 0.0:
+            m = offsets.size
+            return Preview(t=t + offsets, f=np.broadcast_to(now[0], (m, 3)),
+                           omega=np.broadcast_to(now[1], (m, 3)), perceived=np.broadcast_to(now[2], (m, 6)))
+        T = self.config.trend_time
+        f, omega, perceived = (trend_extrapolate(a, b, lag, offsets, T) for a, b in zip(now, before))
+        return Preview(t=t + offsets, f=f, omega=omega, perceived=perceived)
 
 
 class Prediction(Protocol):

@@ -533,7 +533,7 @@ class ServerConfig:
         "Latency"). ``"spin"`` takes a whole core (give it an isolated one) and lowers the interpreter's thread
         switch interval to 0.1 ms so the receiver thread still gets to run.
     reference : ReferenceConfig
-        Scaling and vestibular model of the online reference (prediction must be "constant").
+        Scaling and vestibular model of the online reference (prediction "constant" or "trend").
     allow_unsafe : bool
         Accept settings that switch a safety function off (:data:`SAFE_LIMITS`, or control
         and HTTP both off: then only a signal can stop the platform); they are logged as
@@ -591,10 +591,9 @@ class ServerConfig:
                 isinstance(self.realtime_priority, bool) or not isinstance(self.realtime_priority, int)
                 or not 1 <= self.realtime_priority <= 99):
             raise ConfigError("realtime_priority", self.realtime_priority, "an integer 1..99 (SCHED_FIFO)", source)
-        if self.reference.prediction != "constant":
+        if self.reference.prediction == "known":
             raise ConfigError("reference.prediction", self.reference.prediction,
-                              "'constant' (a live server cannot read the future; 'trend' is "
-                              "offline only so far)", source)
+                              "'constant' or 'trend' (a live server cannot read the future)", source)
         for part in (self.input, self.output, self.control, self.safety, self.limiter,
                      self.status, self.recording):
             part.validate(source)

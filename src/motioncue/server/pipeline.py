@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import ConfigError, ConvergenceError, WorkspaceError
 from ..platform import load_platform
-from ..protocol import (CueingInput, PlatformCommand, PlatformState, Preview, RealTimeSplit,
+from ..protocol import (CueingInput, PlatformCommand, PlatformState, RealTimeSplit,
                         check_platform, neutral_state)
 from ..reference import ReferenceGenerator
 from .config import ServerConfig
@@ -492,13 +492,8 @@ class CueingPipeline:
     def _step_mca(self, sample: Sample):
         f_s, w_s, perceived = self.reference.step(sample.f, sample.omega)
         t = self._mca_k * self.dt
-        preview = None
-        if self.horizon.size:
-            m = self.horizon.size
-            # the "constant" prediction (reference.ConstantPrediction), built online
-            preview = Preview(t=t + self.horizon, f=np.broadcast_to(f_s, (m, 3)),
-                              omega=np.broadcast_to(w_s, (m, 3)),
-                              perceived=np.broadcast_to(perceived, (m, 6)))
+        # the reference's causal prediction ("constant" or "trend"), built online
+        preview = self.reference.preview(t, self.horizon) if self.horizon.size else None
         inp = CueingInput(t=t, f=f_s, omega=w_s, perceived=perceived, preview=preview)
         try:
             cmd = self.mca.step(inp, self._state)
