@@ -78,6 +78,11 @@ CONFIGS = {
     "N50_Ts0.01_forward_sens": ("NMPCConfig(integrator=Integrator(sensitivities='forward'))",
                                 "slalom"),
     "N50_Ts0.01_yaw_tilt": ("NMPCConfig(tilt_axes='roll_pitch_yaw')", "slalom"),
+    # the formulation when issue 13 was filed: no bound on the total roll/pitch rate
+    # (Constraints.rotation_excess, .rotation_ceiling), timed against N50_Ts0.01 in the same
+    # run: ``formulation_cost``
+    "N50_Ts0.01_issue_constraints": ("NMPCConfig(constraints=Constraints(rotation_excess=False, "
+                                     "rotation_ceiling=None))", "slalom"),
     # what the optional parts of the QP cost
     "N50_Ts0.01_no_leg_speed": ("NMPCConfig(constraints=Constraints(leg_velocity=False))",
                                 "slalom"),
@@ -275,6 +280,10 @@ def run(out_path, quick: bool = False) -> dict:
     timing = {name: _child(name, quick) for name in TIMING if not quick or name in QUICK}
     # two more back-to-back pairs of the product default and the configuration it replaced
     rounds = [(_child("N50_Ts0.01", quick), _child("make_default", quick)) for _ in range(2)]
+    # and of the formulation against the one without the rate bounds (quick: one pair)
+    issue = "N50_Ts0.01_issue_constraints"
+    before = timing.get(issue) or _child(issue, quick)
+    bounds = [(_child(issue, quick), _child("N50_Ts0.01", quick)) for _ in range(0 if quick else 2)]
     rt = _child("N50_Ts0.01", quick, realtime=True)
     paced = {w: _child("N50_Ts0.01", quick, pace=w) for w in ("sleep", "spin")}
     breakdown = [_child(name, quick, prediction="breakdown")
@@ -305,6 +314,7 @@ def run(out_path, quick: bool = False) -> dict:
            for w, r in paced.items()},
         # the median step of make("nmpc") over the one it replaced, measured in this run
         "product_default": _versus(timing.get("make_default"), default, rounds),
+        "formulation_cost": _versus(default, before, bounds),
         "look_ahead_2s_best": None if best_ahead is None else
         {"config": best_ahead["config"], "total": best_ahead["total"],
          "feedback": best_ahead["feedback"]},
@@ -363,3 +373,7 @@ if __name__ == "__main__":
         if pd:
             print(f"make('nmpc') over {pd['versus']}: median ratio {pd['median_ratio']:.3f} "
                   f"(pairs {', '.join(f'{r:.3f}' for r in pd['median_ratios'])})")
+        fc = res["formulation_cost"]
+        if fc:
+            print(f"{fc['config']} over {fc['versus']}: median ratio {fc['median_ratio']:.3f} "
+                  f"(pairs {', '.join(f'{r:.3f}' for r in fc['median_ratios'])})")

@@ -79,6 +79,18 @@ def assert_within_limits(pipe, legs, v_max=None, a_max=None):
     assert np.max(np.abs(a), initial=0) <= (a_max or pipe.a_max) * (1 + 1e-6)
 
 
+def _cue_slice(pipe, sc, n):
+    """Tick ``pipe`` to WAITING, then feed it the ``n`` samples of ``sc`` one per tick; the
+    outputs of those ticks."""
+    d = Driver(pipe)
+    d.until(Phase.WAITING)
+    k0 = len(d.out)
+    for k in range(n):
+        pipe.feed(encode_native(k, sc.t[k], sc.f[k], sc.omega[k]), d.now)
+        d.tick()
+    return d.out[k0:]
+
+
 # ------------------------------------------------------------------ equality with simulate()
 # slalom's weave starts at 2.5 s (sample 250); "direct" drifts into the limiter after ~1.5 s
 @pytest.mark.parametrize("name, n", [("null", 150), ("direct", 150), ("classical", 300),
@@ -97,15 +109,8 @@ def test_cueing_ticks_equal_simulate(platform, slalom, name, n):
     else:
         mca = make_mca(name, platform)
     # fade_in = false: the MCA's commands from the first sample, as simulate() computes them
-    pipe = CueingPipeline(config(fade_in=False), platform=platform, mca=mca)
-    d = Driver(pipe)
-    d.until(Phase.WAITING)
-    k0 = len(d.out)
-    for k in range(n):
-        pipe.feed(encode_native(k, sc.t[k], sc.f[k], sc.omega[k]), d.now)
-        d.tick()
+    out = _cue_slice(CueingPipeline(config(fade_in=False), platform=platform, mca=mca), sc, n)
     res = simulate(sc, make_mca(name, platform), platform)
-    out = d.out[k0:]
     assert all(o.phase is Phase.RUNNING and not o.limited for o in out)
     assert [o.input_seq for o in out] == list(range(n))
     legs = np.array([o.legs for o in out])
@@ -127,16 +132,11 @@ def test_the_trend_prediction_runs_live_as_in_simulate(platform, slalom):
         pipe = CueingPipeline(cfg, platform=platform, mca=build_mca(cfg, platform))
     except ImportError as exc:  # SolverUnavailableError is an ImportError
         pytest.skip(f"lmpc: {exc}")
-    d = Driver(pipe)
-    d.until(Phase.WAITING)
-    k0 = len(d.out)
-    for k in range(n):
-        pipe.feed(encode_native(k, sc.t[k], sc.f[k], sc.omega[k]), d.now)
-        d.tick()
+    out = _cue_slice(pipe, sc, n)
     trend = simulate(sc, make_mca("lmpc", platform), platform,
                      reference=ReferenceConfig(prediction="trend"))
     const = simulate(sc, make_mca("lmpc", platform), platform)
-    legs = np.array([o.legs for o in d.out[k0:]])
+    legs = np.array([o.legs for o in out])
     np.testing.assert_allclose(legs, platform.leg_lengths(trend.series["cmd_pose"]), rtol=0, atol=1e-9)
     # and the strategy matters: the constant prediction's commands differ
     assert np.abs(legs - platform.leg_lengths(const.series["cmd_pose"])).max() > 1e-4
