@@ -40,5 +40,6 @@ def test_a_bad_scenario_file_stops_the_study_before_any_work(tmp_path):
 def test_grids_follow_appendix_e():
     assert [p["options"]["horizon"] for p in grid("horizon")] == [20, 50, 100, 200]
     assert [p["dt"] for p in grid("sampling")] == [0.05, 0.02, 0.01, 0.005]
-    assert {p["prediction"] for p in grid("prediction")} == {"constant", "known"}
+    # E.1.3's two strategies, and the causal trend beside them
+    assert {p["prediction"] for p in grid("prediction")} == {"constant", "known", "trend"}
     assert [p["scenario"] for p in grid("adaptive")] == ["slalom2x", "slalom2x"]

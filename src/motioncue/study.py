@@ -5,7 +5,7 @@ study          grid                                                            t
 =============  ==============================================================  ===========
 ``sampling``   NMPC, N = 50, Ts in {0.05, 0.02, 0.01, 0.005} s                 E.1.1
 ``horizon``    NMPC, Ts = 0.01 s, N in {20, 50, 100, 200}                      E.1.2
-``prediction`` NMPC, constant vs known prediction x N in {20, 50, 100}         E.1.3
+``prediction`` NMPC, constant / known / trend prediction x N in {20, 50, 100}  E.1.3
 ``adaptive``   NMPC on the double slalom, adaptive vs constant weights         E.1.4
 =============  ==============================================================  ===========
 
@@ -56,7 +56,7 @@ def grid(name: str, scenario: str = "slalom", quick: bool = False) -> list[dict[
     if name == "prediction":
         values = (20, 50) if quick else (20, 50, 100)
         return [_point(scenario, prediction=p, duration=duration, horizon=v)
-                for p in ("constant", "known") for v in values]
+                for p in ("constant", "known", "trend") for v in values]
     # adaptive weights show at the platform's limits: the double-amplitude slalom (E.1.4)
     target = "slalom2x" if scenario == "slalom" else scenario
     return [_point(target, duration=duration, adaptive_weights=a) for a in (True, False)]
