@@ -86,20 +86,23 @@ class ReferenceConfig:
     g: float = GRAVITY
 
     def __post_init__(self):
-        finite_float("reference.scale", self.scale)
+        # every number is stored as the float it was checked as (a "0.5" from a file is 0.5)
+        def keep(name, value):
+            object.__setattr__(self, name, value)
+
+        keep("scale", finite_float("reference.scale", self.scale))
         if not 0.0 <= self.scale <= 2.0:
             raise ConfigError("reference.scale", self.scale, "a gain between 0 and 2")
         if self.rotation_scale is not None:
-            finite_float("reference.rotation_scale", self.rotation_scale)
+            keep("rotation_scale", finite_float("reference.rotation_scale", self.rotation_scale))
             if not 0.0 <= self.rotation_scale <= 2.0:
                 raise ConfigError("reference.rotation_scale", self.rotation_scale, "a gain between 0 and 2")
         choice("reference.vestibular", self.vestibular, ("telban", "reid", "ormsby"))
         choice("reference.method", self.method, ("tustin", "zoh"))
         choice("reference.prediction", self.prediction, PREDICTIONS)
-        # stored as the numbers they were checked as (a "0.5" from a file becomes 0.5)
         for name in ("trend_time", "trend_window"):
-            object.__setattr__(self, name, positive_float(f"reference.{name}", getattr(self, name), unit="s"))
-        positive_float("reference.g", self.g, unit="m/s^2")
+            keep(name, positive_float(f"reference.{name}", getattr(self, name), unit="s"))
+        keep("g", positive_float("reference.g", self.g, unit="m/s^2"))
 
     @property
     def k_rot(self) -> float:
@@ -209,9 +212,9 @@ class ReferenceGenerator:
         self.config = config
         self.dt = positive_float("dt", dt, unit="s")
         self._model = config.vestibular_model(self.dt)
-        # the samples the causal predictions look back on: today's, and the trend window's start
-        lag = max(1, int(round(config.trend_window / self.dt))) if config.prediction == "trend" else 0
-        self._past: deque = deque(maxlen=lag + 1)
+        self._strategy = prediction(config.prediction, config)
+        # the samples a causal prediction looks back on: today's, and its window's start
+        self._past: deque = deque(maxlen=getattr(self._strategy, "lookback", lambda dt: 0)(self.dt) + 1)
 
     def reset(self) -> None:
         self._model.reset()
@@ -228,21 +231,13 @@ class ReferenceGenerator:
         """The preview of the last :meth:`step` at the times ``t + offsets`` by the config's
         prediction: the same numbers as :class:`ConstantPrediction` or :class:`TrendPrediction`
         on :func:`build_reference`. ``"known"`` needs the future and is refused."""
-        if self.config.prediction == "known":
-            raise ConfigError("reference.prediction", "known", "'constant' or 'trend' (an online "
-                              "reference cannot read the future)")
+        if not hasattr(self._strategy, "extend"):
+            raise ConfigError("reference.prediction", self.config.prediction, "'constant' or 'trend' "
+                              "(an online reference cannot read the future)")
         if not self._past:
             raise ConfigError("reference", "no sample yet", "step() before preview()")
-        offsets = np.asarray(offsets, dtype=float)
-        now, before = self._past[-1], self._past[0]
-        lag = (len(self._past) - 1) * self.dt
-        if self.config.prediction == "constant" or lag == 0.0:
-            m = offsets.size
-            return Preview(t=t + offsets, f=np.broadcast_to(now[0], (m, 3)),
-                           omega=np.broadcast_to(now[1], (m, 3)), perceived=np.broadcast_to(now[2], (m, 6)))
-        T = self.config.trend_time
-        f, omega, perceived = (trend_extrapolate(a, b, lag, offsets, T) for a, b in zip(now, before))
-        return Preview(t=t + offsets, f=f, omega=omega, perceived=perceived)
+        return self._strategy.extend(t, offsets, self._past[-1], self._past[0],
+                                     (len(self._past) - 1) * self.dt)
 
 
 class Prediction(Protocol):
@@ -259,15 +254,20 @@ class ConstantPrediction:
 
     name = "constant"
 
-    def preview(self, reference: Reference, k: int, offsets: np.ndarray) -> Preview:
+    def lookback(self, dt: float) -> int:
+        """Past samples the preview needs beside today's: none."""
+        return 0
+
+    def extend(self, t: float, offsets, now, before, lag: float) -> Preview:
+        """The preview at ``t + offsets`` from today's sample ``now`` = (f, omega, perceived)
+        (``before`` and ``lag`` unused), offline and online (:class:`ReferenceGenerator`)."""
         offsets = np.asarray(offsets, dtype=float)
         m = offsets.size
-        return Preview(
-            t=reference.t[k] + offsets,
-            f=np.broadcast_to(reference.f_scaled[k], (m, 3)),
-            omega=np.broadcast_to(reference.omega_scaled[k], (m, 3)),
-            perceived=np.broadcast_to(reference.perceived_scaled[k], (m, 6)),
-        )
+        return Preview(t=t + offsets, f=np.broadcast_to(now[0], (m, 3)),
+                       omega=np.broadcast_to(now[1], (m, 3)), perceived=np.broadcast_to(now[2], (m, 6)))
+
+    def preview(self, reference: Reference, k: int, offsets: np.ndarray) -> Preview:
+        return _from_samples(self, reference, k, offsets)
 
 
 class KnownPrediction:
@@ -318,20 +318,36 @@ class TrendPrediction:
 
     name = "trend"
 
-    def __init__(self, time_constant: float = 0.5, window: float = 0.05):
+    def __init__(self, time_constant: float = ReferenceConfig.trend_time,
+                 window: float = ReferenceConfig.trend_window):
         self.time_constant = positive_float("reference.trend_time", time_constant, unit="s")
         self.window = positive_float("reference.trend_window", window, unit="s")
 
-    def preview(self, reference: Reference, k: int, offsets: np.ndarray) -> Preview:
+    def lookback(self, dt: float) -> int:
+        """Past samples the slope needs beside today's: the window, at least one sample."""
+        return max(1, int(round(self.window / dt)))
+
+    def extend(self, t: float, offsets, now, before, lag: float) -> Preview:
+        """The preview at ``t + offsets`` from today's sample ``now`` and the one ``lag``
+        seconds before, each (f, omega, perceived), offline and online."""
         offsets = np.asarray(offsets, dtype=float)
-        j = max(k - max(1, int(round(self.window / reference.dt))), 0)
-        lag = (k - j) * reference.dt
+        f, omega, perceived = (trend_extrapolate(a, b, lag, offsets, self.time_constant)
+                               for a, b in zip(now, before))
+        return Preview(t=t + offsets, f=f, omega=omega, perceived=perceived)
 
-        def ahead(a):
-            return trend_extrapolate(a[k], a[j], lag, offsets, self.time_constant)
+    def preview(self, reference: Reference, k: int, offsets: np.ndarray) -> Preview:
+        return _from_samples(self, reference, k, offsets)
 
-        return Preview(t=reference.t[k] + offsets, f=ahead(reference.f_scaled),
-                       omega=ahead(reference.omega_scaled), perceived=ahead(reference.perceived_scaled))
+
+def _from_samples(strategy, reference: Reference, k: int, offsets) -> Preview:
+    """``strategy.extend`` on sample ``k`` of a whole-drive reference and the one its
+    :meth:`lookback` reaches (clipped at the first sample, as online before the window fills)."""
+    j = max(k - strategy.lookback(reference.dt), 0)
+
+    def sample(i):
+        return reference.f_scaled[i], reference.omega_scaled[i], reference.perceived_scaled[i]
+
+    return strategy.extend(reference.t[k], offsets, sample(k), sample(j), (k - j) * reference.dt)
 
 
 def prediction(name: str, config: ReferenceConfig | None = None) -> Prediction:

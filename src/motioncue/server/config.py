@@ -662,11 +662,6 @@ def _build_table(name: str, klass, value: Any, source: str | None):
         if key not in known:
             raise ConfigError(f"{name}.{key}", value[key], "a known key: " + ", ".join(sorted(known)), source)
     try:
-        if klass is ReferenceConfig:
-            # ReferenceConfig checks its numbers without keeping the converted value
-            value = {k: (finite_float(f"reference.{k}", v, source=source)
-                         if k in ("scale", "rotation_scale", "g") and v is not None else v)
-                     for k, v in value.items()}
         return klass(**value)
     except ConfigError as exc:
         raise ConfigError(exc.field, exc.value, exc.expected, source) from None

@@ -403,10 +403,10 @@ class NonlinearMPC:
         rate, lim, h = x0[m.idx.beta_tilt_dot], m.tilt_rate_limits, self.config.time_steps[0]
         it = m.iu.tilt
         v[it] = np.clip(v[it], (-lim - rate) / h, (lim - rate) / h)
-        bands = self._rate_bands(x0)
+        total = m.pose_of(x0)[1][3:5]
+        bands = self._rate_bands(total)
         if bands is not None:
             lo, hi = bands
-            total = m.pose_of(x0)[1][3:5]
             ir = np.arange(m.iu.rot.start, m.iu.rot.start + 2)
             tilt_acc = v[it][:2]
             lo = (lo - total) / h - tilt_acc
@@ -416,18 +416,17 @@ class NonlinearMPC:
             self.counters["feedback_projected"] += 1
         return v
 
-    def _rate_bands(self, x0: np.ndarray):
+    def _rate_bands(self, total: np.ndarray):
         """``(lo, hi)``: the total roll/pitch Euler rate at node 1 [rad/s] that both the
         rotation-excess and the ceiling rows allow for node 1's reference rotation (None
         without them). The rows are soft in the QP, so a rate already outside a band is only
-        pushed towards it: each band is widened to hold ``x0``'s rate, which therefore lies in
-        their intersection (never empty)."""
+        pushed towards it: each band is widened to hold today's rate ``total``, which therefore
+        lies in their intersection (never empty)."""
         m = self.model
         c = self.config.constraints
         omega = self._params[1, 2:4]
         lim = m.tilt_rate_limits[:2]
         lo, hi = np.full(2, -np.inf), np.full(2, np.inf)
-        total = m.pose_of(x0)[1][3:5]
         found = False
         if m.rotation_rows.stop > m.rotation_rows.start:
             lo = np.maximum(lo, np.minimum(omega - lim, total))
