@@ -30,7 +30,9 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scale", type=float, default=0.5,
                    help="scaling K of the non-gravity specific force and of the angular velocity [-] (default 0.5)")
     p.add_argument("--prediction", choices=("constant", "known", "trend"), default="constant",
-                   help="reference prediction over the MPC horizon (default constant)")
+                   help="reference prediction over the MPC horizon: constant (today's sample held), "
+                        "known (the drive's future, offline only) or trend (the slope of the last "
+                        "0.05 s continued for about 0.5 s) (default constant)")
     p.add_argument("--duration", type=float, default=None, help="simulate only the first S seconds [s]")
     p.add_argument("--resample", action="store_true",
                    help="resample a recording onto --dt by linear interpolation (otherwise a recording "

@@ -51,7 +51,9 @@ def add_tune_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scale", type=float, default=0.5,
                    help="scaling K of the non-gravity specific force and the angular velocity [-] (default 0.5)")
     p.add_argument("--prediction", choices=("constant", "known", "trend"), default="constant",
-                   help="reference prediction over an MPC's horizon (default constant)")
+                   help="reference prediction over the MPC horizon: constant (today's sample held), "
+                        "known (the drive's future, offline only) or trend (the slope of the last "
+                        "0.05 s continued for about 0.5 s) (default constant)")
     p.add_argument("--no-start-from-base", action="store_true",
                    help="sample trial 0 too (default: trial 0 is the base config's own values, so the "
                         "tune never ends worse than it started)")
