@@ -96,16 +96,21 @@ def test_kinematic_chain_and_legs_match_the_platform(model, platform):
                                        atol=1e-12)
 
 
-def test_roll_pitch_rate_beyond_the_reference_is_bounded_by_table_1(model):
-    """The path constraint rows of Constraints.rotation_excess: total roll/pitch Euler rate
-    (rotational + tilt part) minus the reference's roll/pitch rate, within +-Table 1."""
+def test_roll_pitch_rate_rows_map_both_bands_to_plus_minus_one(model):
+    """The path constraint rows of Constraints.rotation_excess and .rotation_ceiling (one row
+    per axis): the total roll/pitch Euler rate (rotational + tilt part) scaled so that +-1 are
+    the ends of the intersection of omega_ref +- Table 1 and +-max(0.85 Table 1, |omega_ref|)."""
     from motioncue.vestibular import TILT_RATE_LIMITS
 
     X, _ = _random_state(model)
     rows = model.rotation_rows
     assert rows.stop - rows.start == 2
     ix = model.idx
-    omega_ref = np.array([0.02, -0.03])
+    np.testing.assert_allclose(np.rad2deg(TILT_RATE_LIMITS.as_array()[:2]), [3.0, 3.6], rtol=1e-12)
+    # roll 1 deg/s (below the ceiling 0.85 * 3 = 2.55): [1 - 3, 1 + 3] and [-2.55, 2.55];
+    # pitch -4 deg/s (above 0.85 * 3.6 = 3.06): [-4 - 3.6, -4 + 3.6] and [-4, 4]
+    omega_ref = np.deg2rad([1.0, -4.0])
+    lo, hi = np.deg2rad([-2.0, -4.0]), np.deg2rad([2.55, -0.4])
     p = model.stage_weights()
     p[2:4] = omega_ref
     for x in X:
@@ -114,12 +119,27 @@ def test_roll_pitch_rate_beyond_the_reference_is_bounded_by_table_1(model):
             x[ix.legs] = np.asarray(model.f_legs(x)).ravel()
         total = x[ix.beta_rot_dot][0:2] + x[ix.beta_tilt_dot][0:2]   # eq. 31, by hand
         h = np.asarray(model.f_h(x, p)).ravel()
-        np.testing.assert_allclose(h[rows], total - omega_ref, rtol=1e-12, atol=1e-15)
-    limits = TILT_RATE_LIMITS.as_array()[:2]
-    np.testing.assert_allclose(model.uh[rows], limits, rtol=1e-12)
-    np.testing.assert_allclose(model.lh[rows], -limits, rtol=1e-12)
+        np.testing.assert_allclose(h[rows], (2 * total - (hi + lo)) / (hi - lo), rtol=1e-12,
+                                   atol=1e-12)
+    np.testing.assert_allclose(model.uh[rows], 1.0, rtol=0, atol=0)
+    np.testing.assert_allclose(model.lh[rows], -1.0, rtol=0, atol=0)
     # soft, like the legs: the measured rate at node 0 may already be past it
     assert set(range(rows.start, rows.stop)) <= set(model.soft_h.tolist())
+
+
+@pytest.mark.parametrize("excess, ceiling, omega, lo, hi", [
+    # (roll, pitch) limits L = (3, 3.6) deg/s; omega_ref in deg/s
+    (True, None, (1.0, -2.0), (-2.0, -5.6), (4.0, 1.6)),
+    (False, 0.85, (1.0, -4.0), (-2.55, -4.0), (2.55, 4.0)),
+    (True, 0.85, (1.0, -4.0), (-2.0, -4.0), (2.55, -0.4)),
+])
+def test_rate_band_intersects_the_bands(excess, ceiling, omega, lo, hi):
+    from motioncue.cueing.nmpc.model import rate_band
+
+    L = np.array([3.0, 3.6])
+    got = rate_band(np.array(omega), L, excess, ceiling)
+    np.testing.assert_allclose(got[0], lo, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got[1], hi, rtol=0, atol=1e-12)
 
 
 def test_rest_is_an_equilibrium_with_zero_perception(model):

@@ -49,7 +49,7 @@ from ..._acados import SolverStatus
 from ...errors import ConfigError
 from ...protocol import CueingInput, PlatformCommand, PlatformState
 from .config import NMPCConfig
-from .model import NMPCModel
+from .model import NMPCModel, rate_band
 
 __all__ = ["NonlinearMPC"]
 
@@ -417,27 +417,17 @@ class NonlinearMPC:
         return v
 
     def _rate_bands(self, total: np.ndarray):
-        """``(lo, hi)``: the total roll/pitch Euler rate at node 1 [rad/s] that both the
-        rotation-excess and the ceiling rows allow for node 1's reference rotation (None
-        without them). The rows are soft in the QP, so a rate already outside a band is only
-        pushed towards it: each band is widened to hold today's rate ``total``, which therefore
-        lies in their intersection (never empty)."""
+        """``(lo, hi)``: the total roll/pitch Euler rate at node 1 [rad/s] that the rate rows
+        (:func:`.model.rate_band`) allow for node 1's reference rotation (None without them).
+        The rows are soft in the QP, so a rate already outside the band is only pushed towards
+        it: the band is widened to hold today's rate ``total``."""
         m = self.model
+        if m.rotation_rows.stop == m.rotation_rows.start:
+            return None
         c = self.config.constraints
-        omega = self._params[1, 2:4]
-        lim = m.tilt_rate_limits[:2]
-        lo, hi = np.full(2, -np.inf), np.full(2, np.inf)
-        found = False
-        if m.rotation_rows.stop > m.rotation_rows.start:
-            lo = np.maximum(lo, np.minimum(omega - lim, total))
-            hi = np.minimum(hi, np.maximum(omega + lim, total))
-            found = True
-        if m.ceiling_rows.stop > m.ceiling_rows.start:
-            bound = np.maximum(c.rotation_ceiling * lim, np.abs(omega))
-            lo = np.maximum(lo, np.minimum(-bound, total))
-            hi = np.minimum(hi, np.maximum(bound, total))
-            found = True
-        return (lo, hi) if found else None
+        lo, hi = rate_band(self._params[1, 2:4], m.tilt_rate_limits[:2], c.rotation_excess,
+                           c.rotation_ceiling)
+        return np.minimum(lo, total), np.maximum(hi, total)
 
     def _predictor_leaves_limits(self, x0: np.ndarray, u: np.ndarray) -> bool:
         """Whether ``u`` takes a leg past half of the planned margin of its stroke or speed

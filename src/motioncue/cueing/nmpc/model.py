@@ -71,7 +71,9 @@ total rate is bounded too, by the larger of ``c`` times the limit and the refere
 
     | beta_rot_dot + beta_tilt_dot |  <=  max(c * tilt_rate_limit, |omega_ref|)   (roll, pitch)
 
-written as the ratio of the two so that its bounds are constant (+-1, soft like the others).
+Both bands are one row per axis (:func:`rate_band` gives their intersection ``[lo, hi]``),
+written as ``(2 rate - (hi + lo)) / (hi - lo)`` so that its bounds are constant (+-1, soft like
+the others): two rows where there were four cost less in every QP.
 """
 
 from __future__ import annotations
@@ -85,7 +87,8 @@ from ...errors import ConfigError
 from .config import NMPCConfig
 from .weights import WeightLaw, calibrate
 
-__all__ = ["StateIndex", "InputIndex", "NMPCModel", "erk_step", "TABLEAUS", "STABILITY_LIMIT"]
+__all__ = ["StateIndex", "InputIndex", "NMPCModel", "erk_step", "rate_band", "TABLEAUS",
+           "STABILITY_LIMIT"]
 
 #: Real-axis stability limits ``|h lambda|`` of the explicit tableaus (Euler, midpoint: 2; RK4:
 #: 2.785).
@@ -98,6 +101,22 @@ TABLEAUS = {
     4: ([[0.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]],
         [1 / 6, 1 / 3, 1 / 3, 1 / 6], [0.0, 0.5, 0.5, 1.0]),
 }
+
+
+def rate_band(omega_ref, limit, excess: bool, ceiling: float | None, fmax=np.maximum,
+              fmin=np.minimum, fabs=np.abs):
+    """``(lo, hi)``: the total roll/pitch Euler rate [rad/s] that ``Constraints`` allow for the
+    reference's roll/pitch rate ``omega_ref``: ``omega_ref +- limit`` with ``excess``
+    (``.rotation_excess``), ``+-max(ceiling limit, |omega_ref|)`` with a ``ceiling``
+    (``.rotation_ceiling``), their intersection with both (never empty: ``omega_ref`` lies in
+    both). With neither option, the first band. Numpy by default; pass CasADi's ``fmax, fmin,
+    fabs`` (and the limits as a ``DM``) for an expression of the parameters."""
+    if ceiling is None:
+        return omega_ref - limit, omega_ref + limit
+    bound = fmax(ceiling * limit, fabs(omega_ref))
+    if not excess:
+        return -bound, bound
+    return fmax(omega_ref - limit, -bound), fmin(omega_ref + limit, bound)
 
 
 @dataclass(frozen=True)
@@ -306,24 +325,18 @@ class NMPCModel:
         tilt = np.asarray(c.tilt_rate if c.tilt_rate is not None
                           else vestibular.TILT_RATE_LIMITS.as_array(), dtype=float)[:nt]
         self.tilt_rate_limits = tilt
-        #: rows of ``h`` that bound the roll/pitch rate beyond the reference (empty if off)
+        #: rows of ``h`` that keep the total roll/pitch rate in :meth:`rate_band` (empty if off)
         self.rotation_rows = slice(0, 0)
-        if c.rotation_excess:
+        if c.rotation_excess or c.rotation_ceiling is not None:
             n0 = len(lh)
-            h.append(dbeta[0:2] - p[2:4])
-            lh += list(-tilt[:2])
-            uh += list(tilt[:2])
-            self.rotation_rows = slice(n0, n0 + 2)
-        #: rows of ``h`` that bound the total roll/pitch rate (empty if off)
-        self.ceiling_rows = slice(0, 0)
-        if c.rotation_ceiling is not None:
-            n0 = len(lh)
-            # scaled by its bound so the bound is constant: |rate| / max(c limit, |omega_ref|) <= 1
-            ceiling = ca.DM(c.rotation_ceiling * tilt[:2])
-            h.append(dbeta[0:2] / ca.fmax(ceiling, ca.fabs(p[2:4])))
+            lo, hi = rate_band(p[2:4], ca.DM(tilt[:2]), c.rotation_excess, c.rotation_ceiling,
+                               ca.fmax, ca.fmin, ca.fabs)
+            # one row per axis for both bands, scaled to their intersection so the bounds are
+            # constant: -1 at its lower end, +1 at its upper end
+            h.append((2 * dbeta[0:2] - (hi + lo)) / (hi - lo))
             lh += [-1.0, -1.0]
             uh += [1.0, 1.0]
-            self.ceiling_rows = slice(n0, n0 + 2)
+            self.rotation_rows = slice(n0, n0 + 2)
         if c.leg_velocity:
             vmax = self.leg_velocity_max - c.leg_velocity_margin
             if vmax <= 0:
