@@ -106,12 +106,13 @@ KNOWN = ("N50_Ts0.01", "graded_2s_N41", "N200_Ts0.01")
 
 
 class _Paced:
-    """Wraps an MCA: times its ``step`` and waits out the rest of the sample period, asleep
-    (``wait="sleep"``) or spinning (``"spin"``, as ``ServerConfig.wait``)."""
+    """Wraps an MCA: times its ``step`` (wall and this thread's CPU time) and waits out the
+    rest of the sample period, asleep (``wait="sleep"``) or spinning (``"spin"``, as
+    ``ServerConfig.wait``); ``wait=""``: back to back."""
 
     def __init__(self, mca, wait: str = "sleep"):
         self.mca, self.name, self.dt, self.horizon = mca, mca.name, mca.dt, mca.horizon
-        self.times = []
+        self.times, self.cpu = [], []
         self._next = None
         self.wait = wait
 
@@ -120,10 +121,13 @@ class _Paced:
         self._next = None
 
     def step(self, inp, state):
-        tic = time.perf_counter()
+        tic, cpu = time.perf_counter(), time.thread_time()
         cmd = self.mca.step(inp, state)
         toc = time.perf_counter()
+        self.cpu.append(time.thread_time() - cpu)
         self.times.append(toc - tic)
+        if not self.wait:
+            return cmd
         self._next = (tic if self._next is None else self._next) + self.dt
         if self._next <= toc:
             self._next = toc
@@ -160,12 +164,12 @@ def _measure(name: str, quick: bool, paced: str = "", prediction: str = "constan
     gc.collect()
     gc.disable()
     load0 = os.getloadavg()
-    loop = _Paced(mca, paced) if paced else mca
+    loop = _Paced(mca, paced)
     try:
         res = simulate(sc, loop, duration=duration, reference=ReferenceConfig(prediction=prediction))
     finally:
         gc.enable()
-    step_times = np.asarray(loop.times if paced else res.compute_time)
+    step_times = np.asarray(loop.times)
     d = res.diagnostics
     skip = 2      # the first step prepares the first QP inside the feedback phase
     tr = res.indicators()["tracking"]
@@ -180,6 +184,8 @@ def _measure(name: str, quick: bool, paced: str = "", prediction: str = "constan
         "feedback": timing_stats(d["feedback_time"][skip:]),
         "preparation": timing_stats(d["preparation_time"][skip:]),
         "total": timing_stats(step_times[skip:]),
+        # the same steps in this thread's CPU time: what a busy VM's steal time does not move
+        "total_cpu": timing_stats(np.asarray(loop.cpu)[skip:]),
         "qp_iterations_median": float(np.median(d["qp_iter"][skip:])),
         "qp_iterations_max": float(np.max(d["qp_iter"][skip:])),
         "overruns": int(np.count_nonzero(step_times[skip:] > cfg.dt)),
@@ -269,10 +275,15 @@ def _versus(new: dict | None, old: dict, rounds: list[tuple[dict, dict]] = ()) -
     pairs = [(old, new)] + [(o, n) for o, n in rounds if "total" in o and "total" in n]
     ratios = [n["total"]["median_s"] / o["total"]["median_s"] for o, n in pairs]
     ratio = float(np.median(ratios))
+    cpu = [n["total_cpu"]["median_s"] / o["total_cpu"]["median_s"] for o, n in pairs
+           if "total_cpu" in o and "total_cpu" in n]
+    cpu_ratio = float(np.median(cpu)) if cpu else None
     return {"config": new["config"], "versus": old["config"], "total": new["total"],
             "median_ratio": ratio, "median_ratios": ratios,
             "p99_ratio": new["total"]["p99_s"] / old["total"]["p99_s"],
-            "median_within_10_percent": ratio <= 1.10}
+            "median_within_10_percent": ratio <= 1.10,
+            "cpu_median_ratio": cpu_ratio, "cpu_median_ratios": cpu,
+            "cpu_median_within_10_percent": None if cpu_ratio is None else cpu_ratio <= 1.10}
 
 
 def run(out_path, quick: bool = False) -> dict:
