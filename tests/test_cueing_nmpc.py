@@ -78,7 +78,7 @@ def test_compiled_predictor_equals_the_casadi_integrator(default_mca):
                                                  - mca.model.idx.vestibular.start)
         u = rng.uniform(-2.0, 2.0, mca.model.nu)
         p = [1e-3 * rng.uniform(1, 5), 1e-3 * rng.uniform(1, 5), *rng.uniform(-0.05, 0.05, 2),
-             rng.uniform(0.5, 1.0)]
+             rng.uniform(0.5, 1.0), rng.uniform(-0.05, 0.05)]
         np.testing.assert_allclose(predict(x, u, p), np.asarray(F(x, u, p)).ravel(), rtol=1e-12,
                                    atol=1e-14)
 
@@ -312,8 +312,17 @@ def test_rti_closed_loop_tracks_like_the_converged_ipopt_loop(coarse_mca, platfo
     # converged surge error of this cut is 0.029)
     assert e_ipopt[1] > 0.1 and e_ipopt[0] > 0.01
     # 3 % of each channel's RMSE; 1e-4 absolute for channels that are almost zero
-    # (3 %: with the soft roll/pitch rate rows the RTI loop differs by up to 2.7 %, measured)
-    np.testing.assert_allclose(e_rti, e_ipopt, rtol=0.03, atol=1e-4,
+    # (3 %: with the soft roll/pitch rate rows the RTI loop differs by up to 2.7 %, measured).
+    # The yaw: the vehicle's scaled yaw rate reaches 6.9 deg/s here and both loops ride the
+    # soft yaw ceiling (Constraints.yaw_ceiling), the converged one about 5 % past it where the
+    # RTI stays on it; both yaw RMSEs (0.0037, 0.0026 rad/s) are below a tenth of the canals'
+    # threshold, so the yaw is held to 3 % of that threshold instead (without the ceiling the
+    # two agree within 1 %: 0.00566 and 0.00569)
+    from motioncue.vestibular import THRESHOLDS
+
+    np.testing.assert_allclose(e_rti[:5], e_ipopt[:5], rtol=0.03, atol=1e-4,
+                               err_msg=f"RTI {e_rti} vs IPOPT {e_ipopt}")
+    np.testing.assert_allclose(e_rti[5], e_ipopt[5], rtol=0.03, atol=0.03 * THRESHOLDS.yaw,
                                err_msg=f"RTI {e_rti} vs IPOPT {e_ipopt}")
     assert ipopt.diagnostics["solver_failures"][-1] == 0
     assert rti.diagnostics["solver_failures"][-1] == 0

@@ -154,3 +154,67 @@ def test_tilting_for_a_slalom_makes_no_more_wrong_rotation_than_the_washout(slal
     assert wrong <= washout, (wrong, washout)
     # the lateral cue that tilting is for is still the better one
     assert _rmse(nmpc, 1) < _rmse(classical, 1), (_rmse(nmpc, 1), _rmse(classical, 1))
+
+
+def _turn(duration=16.0, dt=0.01, rate=0.6, start=1.0, hold=4.0, ramp=0.5):
+    """A long turn: the vehicle's yaw rate ramps to ``rate`` [rad/s] in ``ramp`` s, holds for
+    ``hold`` s and ramps back, no translation (the yaw channel alone)."""
+    t = np.arange(int(round(duration / dt)) + 1) * dt
+    up = np.clip((t - start) / ramp, 0.0, 1.0)
+    down = np.clip((t - start - ramp - hold) / ramp, 0.0, 1.0)
+    omega = np.zeros((t.size, 3))
+    omega[:, 2] = rate * (up - down)
+    return Scenario("turn", t, np.tile([0.0, 0.0, -G], (t.size, 1)), omega)
+
+
+@pytest.fixture(scope="module")
+def turn_runs(platform):
+    sc = _turn()
+    return {name: simulate(sc, mca, platform) for name, mca in (
+        ("nmpc", make("nmpc", platform=platform, dt=0.01)),
+        ("classical", make("classical", platform=platform, dt=0.01, tune=False)))}
+
+
+def _wrong_yaw_seconds(res, when):
+    """Yaw time [s] in the samples ``when`` the driver feels a yaw above threshold that the
+    vehicle's (scaled) one is below or opposite to."""
+    from motioncue.tune.objective import wrong_cue_seconds
+    from motioncue.vestibular import THRESHOLDS
+
+    return float(wrong_cue_seconds(res.series["ref_perceived_scaled"][when, 5:6],
+                                   res.perceived[when, 5:6], THRESHOLDS.as_array()[5:6],
+                                   res.dt).sum())
+
+
+TURN_END = 6.0    # _turn(): 1 s at rest, 0.5 s ramp, 4 s held, 0.5 s ramp
+
+
+def test_after_a_long_turn_the_platform_does_not_yaw_against_it(turn_runs):
+    """A 4 s turn at 0.6 rad/s (17 deg/s scaled) is longer than the yaw stroke (26 deg) can
+    follow. Without a bound on the yaw rate the NMPC, matching the canals' after-effect in the
+    reference once the turn ended, rotated the other way at 7.8 deg/s and then felt its own
+    after-effect: 2.5 s of wrong yaw after this turn (random drive 73: 6.0 s of false yaw, the
+    lap 11.2 s; the classical washout 0 and 0.6 s). Constraints.yaw_ceiling keeps the
+    platform's yaw rate within 0.85 x Table 1's 2.6 deg/s while the vehicle's is below it."""
+    res = turn_runs["nmpc"]
+    after = res.t >= TURN_END
+    bound = 0.85 * TILT_RATE_LIMITS.yaw * (1.0 + SERVO_OVERSHOOT)
+    yaw_rate = np.abs(res.pose_rate[after, 5])
+    assert yaw_rate.max() <= bound, (np.rad2deg(yaw_rate.max()), np.rad2deg(bound))
+    # the turn itself is cued: the platform yaws with the vehicle at first
+    assert np.rad2deg(res.pose_rate[:, 5].max()) > 5.0
+    wrong = _wrong_yaw_seconds(res, after)
+    washout = _wrong_yaw_seconds(turn_runs["classical"], after)
+    assert wrong <= washout, (wrong, washout)
+    assert not res.event_counts()
+
+
+@pytest.mark.xfail(strict=True, reason="known gap: the NMPC cues the turn's onset fully, reaches "
+                   "the yaw stroke's end and stops there within the turn, which the canals feel "
+                   "as a yaw against it (1.71 s; the classical washout, which hardly cues the "
+                   "turn, 0.08 s); a weight or stroke-aware tune, not a rate bound, is needed")
+def test_while_a_long_turn_lasts_the_platform_does_not_yaw_against_it(turn_runs):
+    during = turn_runs["nmpc"].t < TURN_END
+    wrong = _wrong_yaw_seconds(turn_runs["nmpc"], during)
+    washout = _wrong_yaw_seconds(turn_runs["classical"], during)
+    assert wrong <= washout, (wrong, washout)

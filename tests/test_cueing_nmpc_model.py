@@ -96,42 +96,70 @@ def test_kinematic_chain_and_legs_match_the_platform(model, platform):
                                        atol=1e-12)
 
 
-def test_roll_pitch_rate_rows_map_both_bands_to_plus_minus_one(model):
-    """The path constraint rows of Constraints.rotation_excess and .rotation_ceiling (one row
-    per axis): the total roll/pitch Euler rate (rotational + tilt part) scaled so that +-1 are
-    the ends of the intersection of omega_ref +- Table 1 and +-max(0.85 Table 1, |omega_ref|)."""
+def test_rate_rows_map_each_axis_band_to_plus_minus_one(model):
+    """The path constraint rows of Constraints.rotation_excess, .rotation_ceiling and
+    .yaw_ceiling (one row per axis): the total Euler rate (rotational + tilt part) scaled so
+    that +-1 are the ends of the axis' band: on roll and pitch the intersection of
+    omega_ref +- Table 1 and [min(-0.85 L, omega_ref), max(0.85 L, omega_ref)], on yaw the
+    latter alone."""
     from motioncue.vestibular import TILT_RATE_LIMITS
 
     X, _ = _random_state(model)
     rows = model.rotation_rows
-    assert rows.stop - rows.start == 2
+    assert rows.stop - rows.start == 3 and model.rate_axes == [0, 1, 2]
     ix = model.idx
-    np.testing.assert_allclose(np.rad2deg(TILT_RATE_LIMITS.as_array()[:2]), [3.0, 3.6], rtol=1e-12)
+    np.testing.assert_allclose(np.rad2deg(TILT_RATE_LIMITS.as_array()), [3.0, 3.6, 2.6], rtol=1e-12)
     # roll 1 deg/s (below the ceiling 0.85 * 3 = 2.55): [1 - 3, 1 + 3] and [-2.55, 2.55];
-    # pitch -4 deg/s (above 0.85 * 3.6 = 3.06): [-4 - 3.6, -4 + 3.6] and [-4, 4]
-    omega_ref = np.deg2rad([1.0, -4.0])
-    lo, hi = np.deg2rad([-2.0, -4.0]), np.deg2rad([2.55, -0.4])
-    p = model.stage_weights()
-    p[2:4] = omega_ref
+    # pitch -4 deg/s (beyond 0.85 * 3.6 = 3.06): [-4 - 3.6, -4 + 3.6] and [-4, 3.06];
+    # yaw 5 deg/s (beyond 0.85 * 2.6 = 2.21): [-2.21, 5]
+    omega_ref = np.deg2rad([1.0, -4.0, 5.0])
+    lo, hi = np.deg2rad([-2.0, -4.0, -2.21]), np.deg2rad([2.55, -0.4, 5.0])
+    p = model.stage_weights()[None, :]
+    model.set_rotation(p, omega_ref[None, :])
+    p = p[0]
+    np.testing.assert_allclose(p[[2, 3, 5]], omega_ref, rtol=0, atol=0)
     for x in X:
         if ix.legs is not None:
             x = x.copy()
             x[ix.legs] = np.asarray(model.f_legs(x)).ravel()
-        total = x[ix.beta_rot_dot][0:2] + x[ix.beta_tilt_dot][0:2]   # eq. 31, by hand
+        total = x[ix.beta_rot_dot] + model.tilt_map @ x[ix.beta_tilt_dot]   # eq. 31, by hand
         h = np.asarray(model.f_h(x, p)).ravel()
         np.testing.assert_allclose(h[rows], (2 * total - (hi + lo)) / (hi - lo), rtol=1e-12,
                                    atol=1e-12)
+    np.testing.assert_allclose(model.rate_bounds(omega_ref), (lo, hi), rtol=1e-12, atol=0)
     np.testing.assert_allclose(model.uh[rows], 1.0, rtol=0, atol=0)
     np.testing.assert_allclose(model.lh[rows], -1.0, rtol=0, atol=0)
     # soft, like the legs: the measured rate at node 0 may already be past it
     assert set(range(rows.start, rows.stop)) <= set(model.soft_h.tolist())
 
 
+def test_rate_rows_follow_the_options(platform):
+    """Without the yaw ceiling two rows (roll, pitch); without all three options none."""
+    m = NMPCModel(NMPCConfig(constraints=Constraints(yaw_ceiling=None)), platform)
+    assert m.rate_axes == [0, 1] and m.rotation_rows.stop - m.rotation_rows.start == 2
+    m = NMPCModel(NMPCConfig(constraints=Constraints(rotation_excess=False, rotation_ceiling=None,
+                                                     yaw_ceiling=None)), platform)
+    assert m.rate_axes == [] and m.rotation_rows.stop == m.rotation_rows.start
+    m = NMPCModel(NMPCConfig(constraints=Constraints(rotation_excess=False, rotation_ceiling=None)),
+                  platform)
+    assert m.rate_axes == [2]
+    np.testing.assert_allclose(m.rate_bounds(np.deg2rad([9.0, 9.0, -1.0])),
+                               (np.deg2rad([-2.21]), np.deg2rad([2.21])), rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("value", [0.0, 1.5, float("nan")])
+def test_yaw_ceiling_is_checked(value):
+    with pytest.raises(ConfigError, match="yaw_ceiling"):
+        Constraints(yaw_ceiling=value)
+
+
 @pytest.mark.parametrize("excess, ceiling, omega, lo, hi", [
     # (roll, pitch) limits L = (3, 3.6) deg/s; omega_ref in deg/s
     (True, None, (1.0, -2.0), (-2.0, -5.6), (4.0, 1.6)),
-    (False, 0.85, (1.0, -4.0), (-2.55, -4.0), (2.55, 4.0)),
+    (False, 0.85, (1.0, -4.0), (-2.55, -4.0), (2.55, 3.06)),
     (True, 0.85, (1.0, -4.0), (-2.0, -4.0), (2.55, -0.4)),
+    # beyond the ceiling only in the reference's direction (the yaw's band: no excess band)
+    (False, 0.85, (5.0, -5.0), (-2.55, -5.0), (5.0, 3.06)),
 ])
 def test_rate_band_intersects_the_bands(excess, ceiling, omega, lo, hi):
     from motioncue.cueing.nmpc.model import rate_band
@@ -304,8 +332,8 @@ def test_discrete_map_equals_the_erk_integrator_for_every_step_count(platform):
     X, U = _random_state(m, n=5)
     for x, u in zip(X, U):
         for hv, nv in ((0.01, 2), (0.05, 3), (0.1, 4)):
-            ref = np.asarray(m.integrator(hv, steps=nv)(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0])).ravel()
-            got = np.asarray(phi(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0], hv, nv)).ravel()
+            ref = np.asarray(m.integrator(hv, steps=nv)(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0, 0.03])).ravel()
+            got = np.asarray(phi(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0, 0.03], hv, nv)).ravel()
             np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-14)
 
 

@@ -168,9 +168,9 @@ def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig |
         if omega.shape != (perceived.shape[0], 3) or not np.all(np.isfinite(omega)):
             raise ConfigError("omega", omega.shape, f"a finite ({perceived.shape[0]}, 3) array, one row per "
                               "sample of perceived")
-        # columns 2-3 of the node parameters: the vehicle's scaled roll and pitch rate, which
-        # the NMPC's rotation-excess bound measures the platform's rates against
-        node_params[:, 2:4] = omega[idx, 0:2]
+        # the vehicle's scaled roll, pitch and yaw rate, which the NMPC's rate rows measure
+        # the platform's rates against
+        m.set_rotation(node_params, omega[idx])
     # the model's own layout of the stage references (the perceived preview and zeros)
     if f is not None:
         f = np.asarray(f, dtype=float)

@@ -197,12 +197,18 @@ class Constraints:
     (scaled vehicle) roll and pitch rates by the same limits (soft, exact L1 penalty), so the
     rotational part cannot tilt gravity faster than Table 1 either (see :mod:`.model`)."""
     rotation_ceiling: float | None = 0.85
-    """Also bound the platform's total roll and pitch Euler rates by ``max(c * limit,
-    |omega_ref|)``, ``c`` this factor of the Table 1 limits (soft, exact L1 penalty; None:
-    off): while the vehicle's scaled rotation is below the canals' threshold the platform's is
-    too, so tilting never makes a rotation the driver feels and the vehicle does not have (a
-    spurious cue). Below 1 because the canals' response to a quick change of rate overshoots
+    """Also bound the platform's total roll and pitch Euler rates to ``[min(-c limit,
+    omega_ref), max(c limit, omega_ref)]``, ``c`` this factor of the Table 1 limits (soft,
+    exact L1 penalty; None: off): while the vehicle's scaled rotation is below the canals'
+    threshold the platform's is too, so tilting never makes a rotation the driver feels and
+    the vehicle does not have (a spurious cue). Below 1 because the canals' response to a quick change of rate overshoots
     the rate by a few percent (the Table 1 limits equal the thresholds)."""
+    yaw_ceiling: float | None = 0.85
+    """Bound the platform's yaw Euler rate to ``[min(-c limit, omega_ref), max(c limit,
+    omega_ref)]``, ``c`` this factor of the Table 1 yaw limit, ``omega_ref`` the scaled
+    vehicle yaw rate (soft, exact L1 penalty; None: off): a yaw above the canals' threshold
+    only in the vehicle's direction and no faster than it, so washing the yaw back, or
+    rotating against a turn's after-effect, stays below the threshold."""
     accel: tuple[float, float, float] | None = None
     """Bounds on |a_p| (surge, sway, heave) [m/s^2]; None: Table 3 (7.1, 7.1, 10)."""
     angular_accel: tuple[float, float, float] | None = None
@@ -228,6 +234,12 @@ class Constraints:
                 raise ConfigError("constraints.rotation_ceiling", self.rotation_ceiling,
                                   "a factor in (0, 1] of the Table 1 limits, or None")
             _set(self, "rotation_ceiling", c)
+        if self.yaw_ceiling is not None:
+            c = positive_float("constraints.yaw_ceiling", self.yaw_ceiling)
+            if c > 1.0:
+                raise ConfigError("constraints.yaw_ceiling", self.yaw_ceiling,
+                                  "a factor in (0, 1] of the Table 1 yaw limit, or None")
+            _set(self, "yaw_ceiling", c)
         _set(self, "leg_velocity_margin", positive_float(
             "constraints.leg_velocity_margin", self.leg_velocity_margin, unit="m/s",
             allow_zero=True))

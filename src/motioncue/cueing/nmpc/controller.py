@@ -49,7 +49,7 @@ from ..._acados import SolverStatus
 from ...errors import ConfigError
 from ...protocol import CueingInput, PlatformCommand, PlatformState
 from .config import NMPCConfig
-from .model import NMPCModel, rate_band
+from .model import NMPCModel
 
 __all__ = ["NonlinearMPC"]
 
@@ -166,7 +166,7 @@ class NonlinearMPC:
         # stage references: the perceived preview (6), then the specific force minus upright
         # gravity (3; CostWeights.specific_force)
         self._perceived = np.zeros((self.config.N + 1, m.n_ref))
-        self._omega_ref = np.zeros((self.config.N + 1, 2))  # reference roll/pitch rates
+        self._omega_ref = np.zeros((self.config.N + 1, 3))  # reference roll/pitch/yaw rates
         self._params = np.tile(m.stage_weights(), (self.config.N + 1, 1))
         # the tracking weights' decay along the horizon (CostWeights.tracking_decay): the
         # perceived residual and its reference are both scaled by column 4
@@ -193,9 +193,10 @@ class NonlinearMPC:
         perceived, ref_ok = self._reference(inp)
         if ref_ok:
             self._omega_ref[:] = self._rotation_reference(inp)
-        # this sample's reference rotation bounds the roll/pitch rates (Constraints.
-        # rotation_excess) wherever the QP is set up in the feedback phase
-        self._params[:, 2:4] = self._omega_ref
+        # this sample's reference rotation bounds the platform's rates (Constraints.
+        # rotation_excess, .rotation_ceiling, .yaw_ceiling) wherever the QP is set up in the
+        # feedback phase
+        m.set_rotation(self._params, self._omega_ref)
         status, qp_status, qp_iter = -1, -1, 0
         u0 = None
         if measured_ok and ref_ok:
@@ -280,7 +281,7 @@ class NonlinearMPC:
             w_r, w_v = m.law(self.platform.leg_lengths(poses))
             self._params[:, 0], self._params[:, 1] = w_r, w_v
         w = self._params[0]
-        self._params[:, 2:4] = self._shifted_reference(self._omega_ref)
+        m.set_rotation(self._params, self._shifted_reference(self._omega_ref))
         guess = self._shifted_reference(self._perceived)
         self.solver.set_reference(guess * self._track, self._params)
         if self._advanced_step:
@@ -364,20 +365,20 @@ class NonlinearMPC:
         return (rows if ok else self._perceived.copy()), ok
 
     def _rotation_reference(self, inp: CueingInput) -> np.ndarray:
-        """The scaled vehicle roll and pitch rates on :attr:`horizon` (N + 1, 2) [rad/s]:
-        the preview's ``omega`` or, without a preview, the current one held."""
+        """The scaled vehicle roll, pitch and yaw rates on :attr:`horizon` (N + 1, 3)
+        [rad/s]: the preview's ``omega`` or, without a preview, the current one held."""
         n = self.horizon.size
         pv = inp.preview
         if pv is None or pv.omega is None:
-            om = np.broadcast_to(np.asarray(inp.omega, dtype=float)[0:2], (n, 2))
+            om = np.broadcast_to(np.asarray(inp.omega, dtype=float)[0:3], (n, 3))
         else:
             om = np.asarray(pv.omega, dtype=float)
             if om.shape[0] != n:
                 offsets = np.asarray(pv.t, dtype=float) - float(inp.t)
                 om = np.column_stack([np.interp(self.horizon, offsets, om[:, j])
-                                      for j in range(2)])
+                                      for j in range(3)])
             else:
-                om = om[:, 0:2]
+                om = om[:, 0:3]
         om = np.asarray(om, dtype=float)
         return om if np.all(np.isfinite(om)) else self._omega_ref
 
@@ -396,19 +397,21 @@ class NonlinearMPC:
         """The tangential predictor can leave the QP's feasible set where the active set
         changes: clip the input to its bounds and the tilt acceleration so that the tilt rate
         at the end of the first interval stays within Table 1 (eq. 40 holds whatever the
-        predictor says), then the rotational acceleration so that the total roll/pitch rate
-        there stays in the bands of ``Constraints.rotation_excess`` and ``.rotation_ceiling``."""
+        predictor says), then the rotational acceleration so that the total Euler rates there
+        stay in the bands of ``Constraints.rotation_excess``, ``.rotation_ceiling`` and
+        ``.yaw_ceiling``."""
         m = self.model
         v = np.clip(u, m.lbu, m.ubu)
         rate, lim, h = x0[m.idx.beta_tilt_dot], m.tilt_rate_limits, self.config.time_steps[0]
         it = m.iu.tilt
         v[it] = np.clip(v[it], (-lim - rate) / h, (lim - rate) / h)
-        total = m.pose_of(x0)[1][3:5]
-        bands = self._rate_bands(total)
-        if bands is not None:
-            lo, hi = bands
-            ir = np.arange(m.iu.rot.start, m.iu.rot.start + 2)
-            tilt_acc = v[it][:2]
+        axes = m.rate_axes
+        if axes:
+            total = m.pose_of(x0)[1][3:6][axes]
+            lo, hi = self._rate_bands(total)
+            ir = np.arange(m.iu.rot.start, m.iu.rot.start + 3)[axes]
+            # the tilt part's share of each axis' acceleration (E maps tilt to Euler axes)
+            tilt_acc = (m.tilt_map @ v[it])[axes]
             lo = (lo - total) / h - tilt_acc
             hi = (hi - total) / h - tilt_acc
             v[ir] = np.clip(np.clip(v[ir], lo, hi), m.lbu[ir], m.ubu[ir])
@@ -417,17 +420,16 @@ class NonlinearMPC:
         return v
 
     def _rate_bands(self, total: np.ndarray):
-        """``(lo, hi)``: the total roll/pitch Euler rate at node 1 [rad/s] that the rate rows
-        (:func:`.model.rate_band`) allow for node 1's reference rotation (None without them).
-        The rows are soft in the QP, so a rate already outside the band is only pushed towards
-        it: the band is widened to hold today's rate ``total``."""
-        m = self.model
-        if m.rotation_rows.stop == m.rotation_rows.start:
-            return None
-        c = self.config.constraints
-        lo, hi = rate_band(self._params[1, 2:4], m.tilt_rate_limits[:2], c.rotation_excess,
-                           c.rotation_ceiling)
+        """``(lo, hi)``: the total Euler rate at node 1 of each axis in ``model.rate_axes``
+        [rad/s] that the rate rows (:meth:`.model.NMPCModel.rate_bounds`) allow for node 1's
+        reference rotation. The rows are soft in the QP, so a rate already outside the band is
+        only pushed towards it: the band is widened to hold today's rate ``total``."""
+        lo, hi = self.model.rate_bounds(self._omega_at(1))
         return np.minimum(lo, total), np.maximum(hi, total)
+
+    def _omega_at(self, k: int) -> np.ndarray:
+        """The reference roll, pitch and yaw rate in node ``k``'s parameters (3,) [rad/s]."""
+        return self._params[k, [2, 3, 5]]
 
     def _predictor_leaves_limits(self, x0: np.ndarray, u: np.ndarray) -> bool:
         """Whether ``u`` takes a leg past half of the planned margin of its stroke or speed

@@ -41,11 +41,11 @@ each), ``beta_tilt_dot, beta_tilt`` (nt each), ``sqrt(W_vp) v_p, sqrt(W_rp) r_p`
 adaptive weights live inside the residual so the weight matrix stays constant),
 ``legs - l_neutral`` (6) and ``u`` (nu). The terminal residual is the state part at ``u = 0``.
 
-Parameters ``p = (W_rp, W_vp, omega_ref_roll, omega_ref_pitch, s_track)`` of each node: the
-weights (the neutral ones with ``"constant"``, eq. 45 at the measured legs with
+Parameters ``p = (W_rp, W_vp, omega_ref_roll, omega_ref_pitch, s_track, omega_ref_yaw)`` of
+each node: the weights (the neutral ones with ``"constant"``, eq. 45 at the measured legs with
 ``"measured"``, the thesis, or eq. 45 at the legs the previous plan predicts for that node
-with ``"predicted"``), the scaled vehicle roll and pitch rate the MCA is asked to cue at that
-node (the preview's ``omega``) [rad/s], and the factor ``s_track`` on the perceived residual
+with ``"predicted"``), the scaled vehicle roll, pitch and yaw rate the MCA is asked to cue at
+that node (the preview's ``omega``) [rad/s], and the factor ``s_track`` on the perceived residual
 (the node's reference is multiplied by it too): ``exp(-tau / (2 T))`` at ``tau`` seconds ahead
 with ``CostWeights.tracking_decay = T``, 1 without a decay.
 
@@ -70,6 +70,12 @@ did this on every reversal). With ``Constraints.rotation_ceiling = c`` (the defa
 total rate is bounded too, by the larger of ``c`` times the limit and the reference's own rate::
 
     | beta_rot_dot + beta_tilt_dot |  <=  max(c * tilt_rate_limit, |omega_ref|)   (roll, pitch)
+
+The yaw has no tilt, but the same ceiling (``Constraints.yaw_ceiling``, default 0.85 of Table
+1's 2.6 deg/s) keeps the platform from a yaw rate the vehicle does not have: beyond ``c`` times
+the limit the platform yaws only in the vehicle's direction and no faster than it. Without it
+the NMPC, which cannot follow a long turn, rotated the other way after the turn to reproduce
+the canals' after-effect in the reference, and then felt its own after-effect as a false cue.
 
 Both bands are one row per axis (:func:`rate_band` gives their intersection ``[lo, hi]``),
 written as ``(2 rate - (hi + lo)) / (hi - lo)`` so that its bounds are constant (+-1, soft like
@@ -105,18 +111,19 @@ TABLEAUS = {
 
 def rate_band(omega_ref, limit, excess: bool, ceiling: float | None, fmax=np.maximum,
               fmin=np.minimum, fabs=np.abs):
-    """``(lo, hi)``: the total roll/pitch Euler rate [rad/s] that ``Constraints`` allow for the
-    reference's roll/pitch rate ``omega_ref``: ``omega_ref +- limit`` with ``excess``
-    (``.rotation_excess``), ``+-max(ceiling limit, |omega_ref|)`` with a ``ceiling``
-    (``.rotation_ceiling``), their intersection with both (never empty: ``omega_ref`` lies in
-    both). With neither option, the first band. Numpy by default; pass CasADi's ``fmax, fmin,
-    fabs`` (and the limits as a ``DM``) for an expression of the parameters."""
+    """``(lo, hi)``: the platform's total Euler rate on an axis [rad/s] that ``Constraints``
+    allow for the reference's rate ``omega_ref`` on it: ``omega_ref +- limit`` with ``excess``
+    (``.rotation_excess``); ``[min(-c limit, omega_ref), max(c limit, omega_ref)]`` with a
+    ``ceiling`` ``c`` (``.rotation_ceiling``, ``.yaw_ceiling``: beyond ``c limit`` only in the
+    reference's direction and no faster than it); their intersection with both (never empty:
+    ``omega_ref`` lies in both). With neither, the first band. Numpy by default; pass CasADi's
+    ``fmax, fmin, fabs`` (and the limits as a ``DM``) for an expression of the parameters."""
     if ceiling is None:
         return omega_ref - limit, omega_ref + limit
-    bound = fmax(ceiling * limit, fabs(omega_ref))
+    lo, hi = fmin(-ceiling * limit, omega_ref), fmax(ceiling * limit, omega_ref)
     if not excess:
-        return -bound, bound
-    return fmax(omega_ref - limit, -bound), fmin(omega_ref + limit, bound)
+        return lo, hi
+    return fmax(omega_ref - limit, lo), fmin(omega_ref + limit, hi)
 
 
 @dataclass(frozen=True)
@@ -253,9 +260,9 @@ class NMPCModel:
 
         x = ca.SX.sym("x", nx)
         u = ca.SX.sym("u", nu)
-        p = ca.SX.sym("p", 5)
+        p = ca.SX.sym("p", 6)
         self.x, self.u, self.p = x, u, p
-        self.np_ = 5
+        self.np_ = 6
         ix = self.idx
         b_rot, db_rot = x[ix.beta_rot], x[ix.beta_rot_dot]
         b_tilt, db_tilt = x[ix.beta_tilt], x[ix.beta_tilt_dot]
@@ -322,21 +329,25 @@ class NMPCModel:
             h.append(legs_expr)
             lh += [self.leg_min + c.leg_margin] * 6
             uh += [self.leg_max - c.leg_margin] * 6
-        tilt = np.asarray(c.tilt_rate if c.tilt_rate is not None
-                          else vestibular.TILT_RATE_LIMITS.as_array(), dtype=float)[:nt]
+        limits = np.asarray(c.tilt_rate if c.tilt_rate is not None
+                            else vestibular.TILT_RATE_LIMITS.as_array(), dtype=float)
+        tilt = limits[:nt]
         self.tilt_rate_limits = tilt
-        #: rows of ``h`` that keep the total roll/pitch rate in :meth:`rate_band` (empty if off)
+        #: Table 1 limits of the three Euler axes (roll, pitch, yaw) [rad/s]
+        self.rate_limits = limits
+        #: Euler axes whose total rate the rows ``rotation_rows`` keep in :meth:`rate_bounds`
+        self.rate_axes = ([0, 1] if c.rotation_excess or c.rotation_ceiling is not None else []) \
+            + ([2] if c.yaw_ceiling is not None else [])
         self.rotation_rows = slice(0, 0)
-        if c.rotation_excess or c.rotation_ceiling is not None:
-            n0 = len(lh)
-            lo, hi = rate_band(p[2:4], ca.DM(tilt[:2]), c.rotation_excess, c.rotation_ceiling,
-                               ca.fmax, ca.fmin, ca.fabs)
+        if self.rate_axes:
+            n0, k = len(lh), len(self.rate_axes)
+            lo, hi = self.rate_bounds(ca.vertcat(p[2], p[3], p[5]), casadi=True)
             # one row per axis for both bands, scaled to their intersection so the bounds are
             # constant: -1 at its lower end, +1 at its upper end
-            h.append((2 * dbeta[0:2] - (hi + lo)) / (hi - lo))
-            lh += [-1.0, -1.0]
-            uh += [1.0, 1.0]
-            self.rotation_rows = slice(n0, n0 + 2)
+            h.append((2 * dbeta[self.rate_axes] - (hi + lo)) / (hi - lo))
+            lh += [-1.0] * k
+            uh += [1.0] * k
+            self.rotation_rows = slice(n0, n0 + k)
         if c.leg_velocity:
             vmax = self.leg_velocity_max - c.leg_velocity_margin
             if vmax <= 0:
@@ -484,14 +495,15 @@ class NMPCModel:
         return out
 
     def stage_weights(self, legs=None) -> np.ndarray:
-        """Parameters ``(W_rp, W_vp, 0, 0, 1)``: neutral weights, or eq. 45 at ``legs``, no
-        reference rotation (set columns 2-3 from the preview's roll and pitch rate) and an
-        undecayed tracking weight (column 4, see :meth:`tracking_scale`)."""
+        """Parameters ``(W_rp, W_vp, 0, 0, 1, 0)``: neutral weights, or eq. 45 at ``legs``, no
+        reference rotation (columns 2, 3 and 5, the preview's roll, pitch and yaw rate:
+        :meth:`set_rotation`) and an undecayed tracking weight (column 4, see
+        :meth:`tracking_scale`)."""
         if legs is None or self.config.adaptive.mode == "constant":
             a = self.config.adaptive
-            return np.array([a.position_neutral, a.velocity_neutral, 0.0, 0.0, 1.0])
+            return np.array([a.position_neutral, a.velocity_neutral, 0.0, 0.0, 1.0, 0.0])
         w_r, w_v = self.law(np.asarray(legs, dtype=float))
-        return np.array([float(w_r), float(w_v), 0.0, 0.0, 1.0])
+        return np.array([float(w_r), float(w_v), 0.0, 0.0, 1.0, 0.0])
 
     def tracking_scale(self, offsets) -> np.ndarray:
         """Column 4 of the parameters at nodes ``offsets`` [s] ahead: ``exp(-tau / (2 T))``,
@@ -500,6 +512,34 @@ class NMPCModel:
         tau = np.asarray(offsets, dtype=float)
         T = self.config.weights.tracking_decay
         return np.ones_like(tau) if T is None else np.exp(-0.5 * tau / T)
+
+    def rate_bounds(self, omega_ref, casadi: bool = False):
+        """``(lo, hi)`` of the rows ``rotation_rows``: the total Euler rate of each axis in
+        ``rate_axes`` that the constraints allow for the reference's roll, pitch and yaw rate
+        ``omega_ref`` (3,) [rad/s] (:func:`rate_band`: both bands on roll and pitch, the yaw
+        ceiling on yaw). ``casadi``: ``omega_ref`` is a (3, 1) expression."""
+        c = self.config.constraints
+        fns, lim, cat = (), self.rate_limits, np.concatenate
+        if casadi:
+            import casadi as ca
+
+            fns, lim = (ca.fmax, ca.fmin, ca.fabs), ca.DM(self.rate_limits)
+            cat = lambda parts: ca.vertcat(*parts)  # noqa: E731
+        lo, hi = [], []
+        if self.rate_axes[:2] == [0, 1]:
+            a, b = rate_band(omega_ref[0:2], lim[0:2], c.rotation_excess, c.rotation_ceiling, *fns)
+            lo.append(a), hi.append(b)
+        if 2 in self.rate_axes:
+            a, b = rate_band(omega_ref[2:3], lim[2:3], False, c.yaw_ceiling, *fns)
+            lo.append(a), hi.append(b)
+        return cat(lo), cat(hi)
+
+    def set_rotation(self, params: np.ndarray, omega_ref) -> None:
+        """Write the reference's roll, pitch and yaw rate ``omega_ref`` (nodes, 3) [rad/s]
+        into the parameter rows ``params`` (nodes, np_) in place (columns 2, 3 and 5)."""
+        om = np.asarray(omega_ref, dtype=float)
+        params[:, 2:4] = om[:, 0:2]
+        params[:, 5] = om[:, 2]
 
     def rotation_excess(self, x, omega_ref) -> np.ndarray:
         """Total roll and pitch Euler rate of state(s) ``x`` minus ``omega_ref`` (..., 2)
