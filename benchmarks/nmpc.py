@@ -78,11 +78,11 @@ CONFIGS = {
     "N50_Ts0.01_forward_sens": ("NMPCConfig(integrator=Integrator(sensitivities='forward'))",
                                 "slalom"),
     "N50_Ts0.01_yaw_tilt": ("NMPCConfig(tilt_axes='roll_pitch_yaw')", "slalom"),
-    # the formulation when issue 13 was filed: no bound on the total roll/pitch rate
-    # (Constraints.rotation_excess, .rotation_ceiling), timed against N50_Ts0.01 in the same
-    # run: ``formulation_cost``
+    # the formulation when issue 13 was filed: no bound on the total roll/pitch/yaw rate
+    # (Constraints.rotation_excess, .rotation_ceiling, .yaw_ceiling), timed against N50_Ts0.01
+    # in the same run: ``formulation_cost``
     "N50_Ts0.01_issue_constraints": ("NMPCConfig(constraints=Constraints(rotation_excess=False, "
-                                     "rotation_ceiling=None))", "slalom"),
+                                     "rotation_ceiling=None, yaw_ceiling=None))", "slalom"),
     # what the optional parts of the QP cost
     "N50_Ts0.01_no_leg_speed": ("NMPCConfig(constraints=Constraints(leg_velocity=False))",
                                 "slalom"),
@@ -184,7 +184,8 @@ def _measure(name: str, quick: bool, paced: str = "", prediction: str = "constan
         "feedback": timing_stats(d["feedback_time"][skip:]),
         "preparation": timing_stats(d["preparation_time"][skip:]),
         "total": timing_stats(step_times[skip:]),
-        # the same steps in this thread's CPU time: what a busy VM's steal time does not move
+        # the same steps in this thread's CPU time (on a VM the host's steal counts too, so it
+        # moves with the wall time there; on a dedicated machine it leaves out preemption)
         "total_cpu": timing_stats(np.asarray(loop.cpu)[skip:]),
         "qp_iterations_median": float(np.median(d["qp_iter"][skip:])),
         "qp_iterations_max": float(np.max(d["qp_iter"][skip:])),
@@ -264,15 +265,39 @@ def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "co
 
 
 
+#: short back-to-back pairs per comparison (product_default, formulation_cost)
+PAIRS = 7
+
+
+def _pairs(old: str, new: str, n: int) -> list[tuple[dict, dict]]:
+    """``n`` ``(old, new)`` pairs of quick children (6 s of the slalom each, a few seconds of
+    wall time), run back to back in alternating order (old-new, new-old, ...): on a shared VM
+    the speed of the machine drifts over minutes, by +-25 % between identical full-length
+    runs, and the alternation cancels a drift that is slow against one pair."""
+    out = []
+    for i in range(n):
+        if i % 2:
+            b = _child(new, True)
+            a = _child(old, True)
+        else:
+            a = _child(old, True)
+            b = _child(new, True)
+        out.append((a, b))
+    return out
+
+
 def _versus(new: dict | None, old: dict, rounds: list[tuple[dict, dict]] = ()) -> dict | None:
     """``new``'s total-step median and p99 over ``old``'s (None when either did not run).
 
-    ``rounds``: further ``(old, new)`` pairs measured back to back (old first). On a shared VM
-    the load drifts between two child processes a minute apart, so the ratio reported is the
-    median over the grid's pair and these pairs of each pair's own ratio."""
+    ``rounds``: further ``(old, new)`` pairs measured back to back (:func:`_pairs`). On a
+    shared VM the load drifts between two child processes a minute apart, so the ratio
+    reported is the median of each pair's own ratio over these pairs (and the grid's two
+    full-length runs, which are minutes apart, only when fewer than three pairs ran)."""
     if new is None or "total" not in new or "total" not in old:
         return None
-    pairs = [(old, new)] + [(o, n) for o, n in rounds if "total" in o and "total" in n]
+    pairs = [(o, n) for o, n in rounds if "total" in o and "total" in n]
+    if len(pairs) < 3:   # the grid's two runs are minutes apart: only without enough pairs
+        pairs = [(old, new)] + pairs
     ratios = [n["total"]["median_s"] / o["total"]["median_s"] for o, n in pairs]
     ratio = float(np.median(ratios))
     cpu = [n["total_cpu"]["median_s"] / o["total_cpu"]["median_s"] for o, n in pairs
@@ -290,11 +315,11 @@ def run(out_path, quick: bool = False) -> dict:
     """Measure every configuration (a few with ``quick``); write and return the JSON dict."""
     timing = {name: _child(name, quick) for name in TIMING if not quick or name in QUICK}
     # two more back-to-back pairs of the product default and the configuration it replaced
-    rounds = [(_child("N50_Ts0.01", quick), _child("make_default", quick)) for _ in range(2)]
+    rounds = _pairs("N50_Ts0.01", "make_default", 1 if quick else PAIRS)
     # and of the formulation against the one without the rate bounds (quick: one pair)
     issue = "N50_Ts0.01_issue_constraints"
     before = timing.get(issue) or _child(issue, quick)
-    bounds = [(_child(issue, quick), _child("N50_Ts0.01", quick)) for _ in range(0 if quick else 2)]
+    bounds = _pairs(issue, "N50_Ts0.01", 0 if quick else PAIRS)
     rt = _child("N50_Ts0.01", quick, realtime=True)
     paced = {w: _child("N50_Ts0.01", quick, pace=w) for w in ("sleep", "spin")}
     breakdown = [_child(name, quick, prediction="breakdown")
