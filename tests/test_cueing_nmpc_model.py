@@ -147,10 +147,11 @@ def test_rate_rows_follow_the_options(platform):
                                (np.deg2rad([-2.21]), np.deg2rad([2.21])), rtol=1e-12, atol=0)
 
 
-@pytest.mark.parametrize("value", [0.0, 1.5, float("nan")])
-def test_yaw_ceiling_is_checked(value):
-    with pytest.raises(ConfigError, match="yaw_ceiling"):
-        Constraints(yaw_ceiling=value)
+@pytest.mark.parametrize("name", ["rotation_ceiling", "yaw_ceiling"])
+@pytest.mark.parametrize("value", [0.0, 1.5, float("nan"), "x"])
+def test_rate_ceilings_are_checked(name, value):
+    with pytest.raises(ConfigError, match=f"constraints.{name}: got"):
+        Constraints(**{name: value})
 
 
 @pytest.mark.parametrize("excess, ceiling, omega, lo, hi", [

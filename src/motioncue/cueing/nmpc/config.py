@@ -228,18 +228,14 @@ class Constraints:
         if not isinstance(self.rotation_excess, bool):
             raise ConfigError("constraints.rotation_excess", self.rotation_excess,
                               "True or False")
-        if self.rotation_ceiling is not None:
-            c = positive_float("constraints.rotation_ceiling", self.rotation_ceiling)
-            if c > 1.0:
-                raise ConfigError("constraints.rotation_ceiling", self.rotation_ceiling,
-                                  "a factor in (0, 1] of the Table 1 limits, or None")
-            _set(self, "rotation_ceiling", c)
-        if self.yaw_ceiling is not None:
-            c = positive_float("constraints.yaw_ceiling", self.yaw_ceiling)
-            if c > 1.0:
-                raise ConfigError("constraints.yaw_ceiling", self.yaw_ceiling,
-                                  "a factor in (0, 1] of the Table 1 yaw limit, or None")
-            _set(self, "yaw_ceiling", c)
+        for name in ("rotation_ceiling", "yaw_ceiling"):
+            value = getattr(self, name)
+            if value is not None:
+                c = positive_float(f"constraints.{name}", value)
+                if c > 1.0:
+                    raise ConfigError(f"constraints.{name}", value,
+                                      "a factor in (0, 1] of the Table 1 limits, or None")
+                _set(self, name, c)
         _set(self, "leg_velocity_margin", positive_float(
             "constraints.leg_velocity_margin", self.leg_velocity_margin, unit="m/s",
             allow_zero=True))
