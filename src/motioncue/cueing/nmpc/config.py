@@ -201,8 +201,9 @@ class Constraints:
     omega_ref), max(c limit, omega_ref)]``, ``c`` this factor of the Table 1 limits (soft,
     exact L1 penalty; None: off): while the vehicle's scaled rotation is below the canals'
     threshold the platform's is too, so tilting never makes a rotation the driver feels and
-    the vehicle does not have (a spurious cue). Below 1 because the canals' response to a quick change of rate overshoots
-    the rate by a few percent (the Table 1 limits equal the thresholds)."""
+    the vehicle does not have (a spurious cue). Below 1 because the canals' response to a
+    quick change of rate overshoots the rate by a few percent (the Table 1 limits equal the
+    thresholds)."""
     yaw_ceiling: float | None = 0.85
     """Bound the platform's yaw Euler rate to ``[min(-c limit, omega_ref), max(c limit,
     omega_ref)]``, ``c`` this factor of the Table 1 yaw limit, ``omega_ref`` the scaled

@@ -429,7 +429,7 @@ class NonlinearMPC:
 
     def _omega_at(self, k: int) -> np.ndarray:
         """The reference roll, pitch and yaw rate in node ``k``'s parameters (3,) [rad/s]."""
-        return self._params[k, [2, 3, 5]]
+        return self._params[k, self.model.rotation_columns]
 
     def _predictor_leaves_limits(self, x0: np.ndarray, u: np.ndarray) -> bool:
         """Whether ``u`` takes a leg past half of the planned margin of its stroke or speed

@@ -67,9 +67,11 @@ The excess bound alone still lets the platform roll at the vehicle's rate *plus*
 while the vehicle rotates below the threshold, the sum is above it, and the driver feels a
 rotation the car does not have (a spurious cue; the tilt of a slalom at the tilt-rate limit
 did this on every reversal). With ``Constraints.rotation_ceiling = c`` (the default 0.85) the
-total rate is bounded too, by the larger of ``c`` times the limit and the reference's own rate::
+total rate is bounded too, to a one-sided band::
 
-    | beta_rot_dot + beta_tilt_dot |  <=  max(c * tilt_rate_limit, |omega_ref|)   (roll, pitch)
+    min(-c L, omega_ref) <= beta_rot_dot + beta_tilt_dot <= max(c L, omega_ref)   (roll, pitch)
+
+with ``L`` the Table 1 limit: beyond ``c L`` only in the reference's direction and no faster.
 
 The yaw has no tilt, but the same ceiling (``Constraints.yaw_ceiling``, default 0.85 of Table
 1's 2.6 deg/s) keeps the platform from a yaw rate the vehicle does not have: beyond ``c`` times
@@ -79,7 +81,7 @@ the canals' after-effect in the reference, and then felt its own after-effect as
 
 Both bands are one row per axis (:func:`rate_band` gives their intersection ``[lo, hi]``),
 written as ``(2 rate - (hi + lo)) / (hi - lo)`` so that its bounds are constant (+-1, soft like
-the others): two rows where there were four cost less in every QP.
+the others): one row per axis for every band costs less in every QP than one per band.
 """
 
 from __future__ import annotations
@@ -110,14 +112,14 @@ TABLEAUS = {
 
 
 def rate_band(omega_ref, limit, excess: bool, ceiling: float | None, fmax=np.maximum,
-              fmin=np.minimum, fabs=np.abs):
+              fmin=np.minimum):
     """``(lo, hi)``: the platform's total Euler rate on an axis [rad/s] that ``Constraints``
     allow for the reference's rate ``omega_ref`` on it: ``omega_ref +- limit`` with ``excess``
     (``.rotation_excess``); ``[min(-c limit, omega_ref), max(c limit, omega_ref)]`` with a
     ``ceiling`` ``c`` (``.rotation_ceiling``, ``.yaw_ceiling``: beyond ``c limit`` only in the
     reference's direction and no faster than it); their intersection with both (never empty:
     ``omega_ref`` lies in both). With neither, the first band. Numpy by default; pass CasADi's
-    ``fmax, fmin, fabs`` (and the limits as a ``DM``) for an expression of the parameters."""
+    ``fmax, fmin`` (and the limits as a ``DM``) for an expression of the parameters."""
     if ceiling is None:
         return omega_ref - limit, omega_ref + limit
     lo, hi = fmin(-ceiling * limit, omega_ref), fmax(ceiling * limit, omega_ref)
@@ -263,6 +265,8 @@ class NMPCModel:
         p = ca.SX.sym("p", 6)
         self.x, self.u, self.p = x, u, p
         self.np_ = 6
+        #: columns of ``p`` that hold the reference's roll, pitch and yaw rate
+        self.rotation_columns = [2, 3, 5]
         ix = self.idx
         b_rot, db_rot = x[ix.beta_rot], x[ix.beta_rot_dot]
         b_tilt, db_tilt = x[ix.beta_tilt], x[ix.beta_tilt_dot]
@@ -341,7 +345,8 @@ class NMPCModel:
         self.rotation_rows = slice(0, 0)
         if self.rate_axes:
             n0, k = len(lh), len(self.rate_axes)
-            lo, hi = self.rate_bounds(ca.vertcat(p[2], p[3], p[5]), casadi=True)
+            lo, hi = self.rate_bounds(ca.vertcat(*[p[i] for i in self.rotation_columns]),
+                                      casadi=True)
             # one row per axis for both bands, scaled to their intersection so the bounds are
             # constant: -1 at its lower end, +1 at its upper end
             h.append((2 * dbeta[self.rate_axes] - (hi + lo)) / (hi - lo))
@@ -523,10 +528,10 @@ class NMPCModel:
         if casadi:
             import casadi as ca
 
-            fns, lim = (ca.fmax, ca.fmin, ca.fabs), ca.DM(self.rate_limits)
+            fns, lim = (ca.fmax, ca.fmin), ca.DM(self.rate_limits)
             cat = lambda parts: ca.vertcat(*parts)  # noqa: E731
         lo, hi = [], []
-        if self.rate_axes[:2] == [0, 1]:
+        if 0 in self.rate_axes:
             a, b = rate_band(omega_ref[0:2], lim[0:2], c.rotation_excess, c.rotation_ceiling, *fns)
             lo.append(a), hi.append(b)
         if 2 in self.rate_axes:
@@ -536,10 +541,8 @@ class NMPCModel:
 
     def set_rotation(self, params: np.ndarray, omega_ref) -> None:
         """Write the reference's roll, pitch and yaw rate ``omega_ref`` (nodes, 3) [rad/s]
-        into the parameter rows ``params`` (nodes, np_) in place (columns 2, 3 and 5)."""
-        om = np.asarray(omega_ref, dtype=float)
-        params[:, 2:4] = om[:, 0:2]
-        params[:, 5] = om[:, 2]
+        into the parameter rows ``params`` (nodes, np_) in place (:attr:`rotation_columns`)."""
+        params[:, self.rotation_columns] = np.asarray(omega_ref, dtype=float)[:, 0:3]
 
     def rotation_excess(self, x, omega_ref) -> np.ndarray:
         """Total roll and pitch Euler rate of state(s) ``x`` minus ``omega_ref`` (..., 2)
