@@ -260,6 +260,11 @@ def test_weight_law_is_the_same_in_casadi():
     (lambda: AdaptiveWeights(barrier_factor=0.9), "adaptive.barrier_factor"),
     (lambda: Integrator(order=3), "integrator.order"),
     (lambda: Constraints(tilt_rate=(0.1, 0.0, 0.1)), "constraints.tilt_rate"),
+    (lambda: CostWeights(sustained_tilt=-1.0), "weights.sustained_tilt"),
+    (lambda: CostWeights(sustained_tilt=(1.0, 2.0, 3.0)), "weights.sustained_tilt"),
+    (lambda: CostWeights(sustained_tilt_time=0.0), "weights.sustained_tilt_time"),
+    (lambda: AdaptiveWeights(axis_factor=(1.0, 0.0, 1.0)), "adaptive.axis_factor"),
+    (lambda: AdaptiveWeights(axis_factor=(1.0, 1.0)), "adaptive.axis_factor"),
 ])
 def test_bad_configuration_names_the_field(make, field):
     with pytest.raises(ConfigError) as err:
@@ -277,6 +282,9 @@ def test_grids_and_solver_key():
     b = NMPCConfig(adaptive=AdaptiveWeights(mode="constant", position_limit=5.0)).solver_key()
     c = NMPCConfig(weights=CostWeights(legs=1e-2)).solver_key()
     assert a == b and a != c
+    # ... but the per-axis factor lives in the weight matrix, which is generated code
+    d = NMPCConfig(adaptive=AdaptiveWeights(axis_factor=(0.5, 1.0, 1.0))).solver_key()
+    assert d != a
 
 
 def test_state_split_round_trip(platform):
@@ -333,8 +341,8 @@ def test_discrete_map_equals_the_erk_integrator_for_every_step_count(platform):
     X, U = _random_state(m, n=5)
     for x, u in zip(X, U):
         for hv, nv in ((0.01, 2), (0.05, 3), (0.1, 4)):
-            ref = np.asarray(m.integrator(hv, steps=nv)(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0, 0.03])).ravel()
-            got = np.asarray(phi(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0, 0.03], hv, nv)).ravel()
+            ref = np.asarray(m.integrator(hv, steps=nv)(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0, 0.03, 0.02, -0.01])).ravel()
+            got = np.asarray(phi(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0, 0.03, 0.02, -0.01], hv, nv)).ravel()
             np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-14)
 
 

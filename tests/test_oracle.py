@@ -133,3 +133,26 @@ def test_bad_oracle_settings_are_config_errors(platform):
         build_oracle(platform, DT, nmpc_model(platform, DT), scenario, grid_step=-1.0)
     with pytest.raises(ConfigError, match="scenario"):
         make("oracle", platform=platform, dt=DT)
+
+
+def test_the_oracle_tilts_to_the_sustained_tilt_of_the_drive(platform):
+    """With a dominant sustained-tilt weight on pitch and a surge force of 1 m/s^2 held from
+    the start (its low-pass is the force itself), the optimum pitches to asin(1 / g) = 5.85
+    deg at Table 1's rate and stays; without the weight it stays level (the perceived
+    reference is zero and NMPCConfig() does not weigh the force itself)."""
+    from motioncue.cueing.nmpc import CostWeights, NMPCConfig
+    from motioncue.cueing.nmpc.model import NMPCModel
+
+    n = 401
+    perceived = np.zeros((n, 6))
+    f = np.tile([1.0, 0.0, -9.81], (n, 1))
+    pitch = {}
+    for w in (0.0, 1e3):
+        model = NMPCModel(NMPCConfig(weights=CostWeights(sustained_tilt=(0.0, w))), platform)
+        sol = solve_oracle(perceived, DT, model, OracleConfig(grid_step=0.05), f=f)
+        assert sol.success, sol.status
+        pitch[w] = model.pose_of(sol.X)[0][:, 4]
+        late = sol.t >= 3.0
+        pitch[w] = pitch[w][late]
+    np.testing.assert_allclose(pitch[1e3], np.arcsin(1.0 / 9.81), rtol=0.03)
+    np.testing.assert_allclose(pitch[0.0], 0.0, atol=1e-3)

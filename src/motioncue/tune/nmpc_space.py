@@ -50,6 +50,14 @@ PARAMS = (
     # how fast the tracking weights decay along the horizon (the default's 0.5 s)
     Param("tracking_decay", 0.1, 5.0, log=True, targets=("weights.tracking_decay",),
           doc="time constant of the tracking weights' decay along the horizon [s]"),
+    # the sustained tilt: its weight (0 in the default, log range from small to dominant) and
+    # the time constant of its low-pass
+    Param("sustained_tilt.roll", 1e-2, 1e2, log=True, targets=("weights.sustained_tilt[0]",),
+          doc="weight on roll minus the sustained tilt's roll [1/rad^2]"),
+    Param("sustained_tilt.pitch", 1e-2, 1e2, log=True, targets=("weights.sustained_tilt[1]",),
+          doc="weight on pitch minus the sustained tilt's pitch [1/rad^2]"),
+    Param("sustained_tilt_time", 0.2, 5.0, log=True, targets=("weights.sustained_tilt_time",),
+          doc="time constant of the sustained tilt's low-pass [s]"),
     # hexapod inclination and its rate, rotational and tilt parts (Table 2: 1e-3 each)
     Param("rot_rate", 1e-5, 1e-1, log=True, targets=("weights.rot_rate",),
           doc="rotational inclination-rate weight [1/(rad/s)^2]"),
@@ -70,6 +78,11 @@ PARAMS = (
           doc="velocity weight at the neutral point [1/(m/s)^2]"),
     Param("adaptive.velocity_limit", 0.02, 10.0, log=True, targets=("adaptive.velocity_limit",),
           doc="velocity weight at the workspace limit [1/(m/s)^2]"),
+    # their factor per axis (1 each: the thesis)
+    Param("adaptive.axis_factor.surge", 0.01, 1.0, log=True, targets=("adaptive.axis_factor[0]",),
+          doc="factor on the position and velocity weights along x [-]"),
+    Param("adaptive.axis_factor.sway", 0.01, 1.0, log=True, targets=("adaptive.axis_factor[1]",),
+          doc="factor on the position and velocity weights along y [-]"),
 )
 
 

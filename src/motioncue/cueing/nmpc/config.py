@@ -102,6 +102,16 @@ class CostWeights:
     """Input weight on the rotational Euler accelerations [1/(rad/s^2)^2]."""
     terminal: float = 10.0
     """Terminal weight P = terminal * (state part of the stage weights) [-]."""
+    sustained_tilt: tuple[float, float] = (0.0, 0.0)
+    """Weights (roll, pitch) on the platform's total roll and pitch minus the *sustained tilt*: the attitude
+    whose gravity supplies the low-passed scaled specific force (time constant
+    :attr:`sustained_tilt_time`) [1/rad^2] (not in the thesis: 0, no such row; a number
+    applies to both). It tells the
+    plan which part of a force to tilt for (the part a classical washout's tilt channel
+    passes) and which to leave to translation, which the constant prediction cannot: it holds
+    every force, so every force looks worth the tilt (see :mod:`.model`)."""
+    sustained_tilt_time: float = 1.0
+    """Time constant of the first-order low-pass of the sustained tilt [s]."""
     tracking_decay: float | None = None
     """Time constant ``T`` [s] of a decay of the tracking weights along the horizon: the
     perceived-error weights of the node ``tau_k`` seconds ahead are multiplied by
@@ -119,6 +129,21 @@ class CostWeights:
         for name in ("rot_rate", "rot_angle", "tilt_rate", "tilt_angle", "legs", "terminal"):
             _set(self, name, positive_float(f"weights.{name}", getattr(self, name),
                                             allow_zero=True))
+        st = self.sustained_tilt
+        if isinstance(st, (int, float)) and not isinstance(st, bool):
+            st = (st, st)
+        try:
+            st = tuple(st)
+        except TypeError:
+            st = None
+        if st is None or len(st) != 2:
+            raise ConfigError("weights.sustained_tilt", self.sustained_tilt,
+                              "a number or two numbers (roll, pitch) [1/rad^2]")
+        _set(self, "sustained_tilt", tuple(positive_float("weights.sustained_tilt", v,
+                                                          unit="1/rad^2", allow_zero=True)
+                                           for v in st))
+        _set(self, "sustained_tilt_time", positive_float("weights.sustained_tilt_time",
+                                                         self.sustained_tilt_time, unit="s"))
         if self.tracking_decay is not None:
             _set(self, "tracking_decay", positive_float("weights.tracking_decay",
                                                         self.tracking_decay, unit="s"))
@@ -154,6 +179,11 @@ class AdaptiveWeights:
     (eq. 45 alone lowers them when legs retract)."""
     floor: float = 0.1
     """Lower bound of each weight as a fraction of its neutral value [-]."""
+    axis_factor: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Factor on both weights per IF axis (x, y, z) [-]: the cost weighs ``v_p`` and ``r_p``
+    along axis ``i`` by ``axis_factor[i] * W`` (1 each: eq. 45 on every axis, the thesis). A
+    surge factor below 1 lets the platform cue short surge forces by translation where the
+    lateral drives' washout would hold it still."""
 
     def __post_init__(self):
         choice("adaptive.mode", self.mode, _WEIGHT_MODES)
@@ -173,6 +203,8 @@ class AdaptiveWeights:
         f = positive_float("adaptive.floor", self.floor)
         if f > 1.0:
             raise ConfigError("adaptive.floor", f, "a fraction in (0, 1]")
+        _set(self, "axis_factor", _triple("adaptive.axis_factor", self.axis_factor, "-",
+                                                allow_zero=False))
 
 
 @dataclass(frozen=True)
@@ -488,12 +520,14 @@ class NMPCConfig:
     def solver_key(self) -> dict:
         """Everything that changes the generated solver code.
 
-        The adaptive weights reach the solver as run-time parameters, and the fallback
-        options and the feedback mode live in Python (the library has both feedback
-        functions), so none is part of the key: changing them reuses a built solver.
+        The adaptive weights reach the solver as run-time parameters (all but their
+        per-axis factor, which is in the weight matrix), and the fallback options and the
+        feedback mode live in Python (the library has both feedback functions), so none is
+        part of the key: changing them reuses a built solver.
         """
         data = asdict(self)
         for name in ("fallback", "backend", "adaptive"):
             data.pop(name)
+        data["axis_factor"] = list(self.adaptive.axis_factor)
         data["solver"].pop("feedback")
         return data

@@ -167,6 +167,9 @@ class NonlinearMPC:
         # gravity (3; CostWeights.specific_force)
         self._perceived = np.zeros((self.config.N + 1, m.n_ref))
         self._omega_ref = np.zeros((self.config.N + 1, 3))  # reference roll/pitch/yaw rates
+        # the sustained tilt (CostWeights.sustained_tilt): its low-pass state and its nodes
+        self._lowpass = None
+        self._tilt_ref = np.zeros((self.config.N + 1, 2))
         self._params = np.tile(m.stage_weights(), (self.config.N + 1, 1))
         # the tracking weights' decay along the horizon (CostWeights.tracking_decay): the
         # perceived residual and its reference are both scaled by column 4
@@ -193,6 +196,9 @@ class NonlinearMPC:
         perceived, ref_ok = self._reference(inp)
         if ref_ok:
             self._omega_ref[:] = self._rotation_reference(inp)
+            if m.sustained_tilt:
+                self._tilt_ref[:] = self._sustained_tilt(perceived[:, 6:8])
+        self._params[:, m.tilt_columns] = self._tilt_ref
         # this sample's reference rotation bounds the platform's rates (Constraints.
         # rotation_excess, .rotation_ceiling, .yaw_ceiling) wherever the QP is set up in the
         # feedback phase
@@ -282,6 +288,7 @@ class NonlinearMPC:
             self._params[:, 0], self._params[:, 1] = w_r, w_v
         w = self._params[0]
         m.set_rotation(self._params, self._shifted_reference(self._omega_ref))
+        self._params[:, m.tilt_columns] = self._shifted_reference(self._tilt_ref)
         guess = self._shifted_reference(self._perceived)
         self.solver.set_reference(guess * self._track, self._params)
         if self._advanced_step:
@@ -363,6 +370,16 @@ class NonlinearMPC:
         rows = np.hstack([ref, self.model.force_reference(f)])
         ok = bool(np.all(np.isfinite(rows)))
         return (rows if ok else self._perceived.copy()), ok
+
+    def _sustained_tilt(self, f_xy: np.ndarray) -> np.ndarray:
+        """The sustained tilt on :attr:`horizon` (N + 1, 2) of the force preview's surge and
+        sway ``f_xy`` (N + 1, 2), after one sample of the low-pass on the current force."""
+        m = self.model
+        if self._lowpass is None:
+            self._lowpass = f_xy[0].copy()
+        else:
+            self._lowpass = m.low_pass_step(self._lowpass, f_xy[0], self.config.dt)
+        return m.sustained_tilt_of(f_xy, self._lowpass, self.horizon)
 
     def _rotation_reference(self, inp: CueingInput) -> np.ndarray:
         """The scaled vehicle roll, pitch and yaw rates on :attr:`horizon` (N + 1, 3)

@@ -262,11 +262,13 @@ class NMPCModel:
 
         x = ca.SX.sym("x", nx)
         u = ca.SX.sym("u", nu)
-        p = ca.SX.sym("p", 6)
+        p = ca.SX.sym("p", 8)
         self.x, self.u, self.p = x, u, p
-        self.np_ = 6
+        self.np_ = 8
         #: columns of ``p`` that hold the reference's roll, pitch and yaw rate
         self.rotation_columns = [2, 3, 5]
+        #: columns of ``p`` that hold the sustained tilt's roll and pitch [rad]
+        self.tilt_columns = [6, 7]
         ix = self.idx
         b_rot, db_rot = x[ix.beta_rot], x[ix.beta_rot_dot]
         b_tilt, db_tilt = x[ix.beta_tilt], x[ix.beta_tilt_dot]
@@ -312,12 +314,18 @@ class NMPCModel:
         # the controller scales the node's reference by the same factor
         state_res = [p[4] * perceived, p[4] * f_dev, db_rot, b_rot, db_tilt, b_tilt, ca.sqrt(w_v) * v_p,
                      ca.sqrt(w_r) * r_p, legs - ca.DM(self.neutral_legs)]
+        #: axes (0 roll, 1 pitch) with a sustained-tilt row (CostWeights.sustained_tilt > 0)
+        self.sustained_axes = [i for i in (0, 1) if w.sustained_tilt[i] > 0]
+        self.sustained_tilt = bool(self.sustained_axes)
+        for i in self.sustained_axes:
+            state_res.append(beta[i] - p[6 + i])
         self.y = ca.vertcat(*state_res, u)
         self.y_e = ca.substitute(ca.vertcat(*state_res), u, ca.DM.zeros(nu))
         self.ny, self.ny_e = int(self.y.shape[0]), int(self.y_e.shape[0])
         w_state = np.concatenate([
             w.perceived_force, w.perceived_rate, w.specific_force, [w.rot_rate] * 3, [w.rot_angle] * 3,
-            [w.tilt_rate] * nt, [w.tilt_angle] * nt, np.ones(6), [w.legs] * 6])
+            [w.tilt_rate] * nt, [w.tilt_angle] * nt, np.tile(config.adaptive.axis_factor, 2),
+            [w.legs] * 6, [w.sustained_tilt[i] for i in self.sustained_axes]])
         self.W = np.concatenate([w_state, w.accel, w.tilt_accel[:nt], w.rot_accel])
         self.W_e = w.terminal * w_state
         #: factor of each stage cost: dt_k / dt (1 on a uniform grid, as in the thesis)
@@ -506,9 +514,9 @@ class NMPCModel:
         :meth:`tracking_scale`)."""
         if legs is None or self.config.adaptive.mode == "constant":
             a = self.config.adaptive
-            return np.array([a.position_neutral, a.velocity_neutral, 0.0, 0.0, 1.0, 0.0])
+            return np.array([a.position_neutral, a.velocity_neutral, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
         w_r, w_v = self.law(np.asarray(legs, dtype=float))
-        return np.array([float(w_r), float(w_v), 0.0, 0.0, 1.0, 0.0])
+        return np.array([float(w_r), float(w_v), 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
 
     def tracking_scale(self, offsets) -> np.ndarray:
         """Column 4 of the parameters at nodes ``offsets`` [s] ahead: ``exp(-tau / (2 T))``,
@@ -544,6 +552,36 @@ class NMPCModel:
         into the parameter rows ``params`` (nodes, np_) in place (:attr:`rotation_columns`)."""
         params[:, self.rotation_columns] = np.asarray(omega_ref, dtype=float)[:, 0:3]
 
+    def sustained_tilt_of(self, f, z0=None, offsets=None) -> np.ndarray:
+        """The sustained tilt (roll, pitch) [rad] at each node (M, 2) of a force preview ``f``
+        (M, 3) [m/s^2] (the scaled specific force, as the preview's ``f``).
+
+        The low-pass ``z`` of the surge and sway of ``f`` (:attr:`CostWeights.sustained_tilt_time`
+        ``T``) starts at ``z0`` (2,) (``f[0]`` when None) and holds each node's force to the next,
+        ``z_{k+1} = f_k + (z_k - f_k) exp(-(tau_{k+1} - tau_k) / T)`` on the node times
+        ``offsets`` (M,) [s]. The tilt is the roll and pitch whose gravity gives ``z``'s
+        surge and sway (Z-Y-X angles: ``f_x = g sin(theta)``, ``f_y = -g sin(phi) cos(theta)``),
+        each sine clipped to +-0.5.
+        """
+        f = np.atleast_2d(np.asarray(f, dtype=float))
+        z = np.empty((f.shape[0], 2))
+        z[0] = f[0, :2] if z0 is None else np.asarray(z0, dtype=float)[:2]
+        if f.shape[0] > 1:
+            tau = np.asarray(offsets, dtype=float)
+            a = np.exp(-np.diff(tau) / self.config.weights.sustained_tilt_time)
+            for k in range(f.shape[0] - 1):
+                z[k + 1] = f[k, :2] + (z[k] - f[k, :2]) * a[k]
+        theta = np.arcsin(np.clip(z[:, 0] / self.g, -0.5, 0.5))
+        phi = -np.arcsin(np.clip(z[:, 1] / (self.g * np.cos(theta)), -0.5, 0.5))
+        return np.column_stack([phi, theta])
+
+    def low_pass_step(self, z, f, h: float) -> np.ndarray:
+        """The sustained-tilt low-pass state ``z`` (2,) one sample ``h`` [s] on, with the
+        force ``f`` (3,) held over it."""
+        a = np.exp(-h / self.config.weights.sustained_tilt_time)
+        f = np.asarray(f, dtype=float)[:2]
+        return f + (np.asarray(z, dtype=float)[:2] - f) * a
+
     def rotation_excess(self, x, omega_ref) -> np.ndarray:
         """Total roll and pitch Euler rate of state(s) ``x`` minus ``omega_ref`` (..., 2)
         [rad/s]: what :attr:`NMPCConfig.constraints` ``.rotation_excess`` bounds."""
@@ -562,5 +600,5 @@ class NMPCModel:
             "angular_accel_limits": self.angular_accel_limits.tolist(),
             "tilt_rate_limits": self.tilt_rate_limits.tolist(),
             "vestibular": [m.tolist() for m in self.vestibular_matrices],
-            "nx": self.nx, "nu": self.nu, "ny": self.ny, "nh": self.nh, "model_version": 5,
+            "nx": self.nx, "nu": self.nu, "ny": self.ny, "nh": self.nh, "model_version": 6,
         }
