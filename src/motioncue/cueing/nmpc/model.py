@@ -41,13 +41,16 @@ each), ``beta_tilt_dot, beta_tilt`` (nt each), ``sqrt(W_vp) v_p, sqrt(W_rp) r_p`
 adaptive weights live inside the residual so the weight matrix stays constant),
 ``legs - l_neutral`` (6) and ``u`` (nu). The terminal residual is the state part at ``u = 0``.
 
-Parameters ``p = (W_rp, W_vp, omega_ref_roll, omega_ref_pitch, s_track, omega_ref_yaw)`` of
-each node: the weights (the neutral ones with ``"constant"``, eq. 45 at the measured legs with
+Parameters ``p = (W_rp, W_vp, omega_ref_roll, omega_ref_pitch, s_track, omega_ref_yaw,
+tilt_roll, tilt_pitch)`` of each node: the weights (the neutral ones with ``"constant"``, eq. 45 at the measured legs with
 ``"measured"``, the thesis, or eq. 45 at the legs the previous plan predicts for that node
 with ``"predicted"``), the scaled vehicle roll, pitch and yaw rate the MCA is asked to cue at
 that node (the preview's ``omega``) [rad/s], and the factor ``s_track`` on the perceived residual
 (the node's reference is multiplied by it too): ``exp(-tau / (2 T))`` at ``tau`` seconds ahead
-with ``CostWeights.tracking_decay = T``, 1 without a decay.
+with ``CostWeights.tracking_decay = T``, 1 without a decay; and the sustained tilt at that
+node [rad] (``CostWeights.sustained_tilt``: the roll and pitch whose gravity gives the
+low-passed scaled specific force, see :meth:`NMPCModel.sustained_tilt_of`), read only by the
+optional rows ``beta - tilt`` (one per weighted axis, the last of the state residual).
 
 The tilt-rate limit (Table 1, eq. 40) is meant for the attitude motion the vehicle does not
 have: tilting gravity must stay below the canals' threshold. The specific force and the canals
@@ -508,10 +511,10 @@ class NMPCModel:
         return out
 
     def stage_weights(self, legs=None) -> np.ndarray:
-        """Parameters ``(W_rp, W_vp, 0, 0, 1, 0)``: neutral weights, or eq. 45 at ``legs``, no
+        """Parameters ``(W_rp, W_vp, 0, 0, 1, 0, 0, 0)``: neutral weights, or eq. 45 at ``legs``, no
         reference rotation (columns 2, 3 and 5, the preview's roll, pitch and yaw rate:
-        :meth:`set_rotation`) and an undecayed tracking weight (column 4, see
-        :meth:`tracking_scale`)."""
+        :meth:`set_rotation`), an undecayed tracking weight (column 4, see
+        :meth:`tracking_scale`) and no sustained tilt (columns 6 and 7)."""
         if legs is None or self.config.adaptive.mode == "constant":
             a = self.config.adaptive
             return np.array([a.position_neutral, a.velocity_neutral, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
