@@ -79,13 +79,17 @@ CONFIGS = {
                                 "slalom"),
     "N50_Ts0.01_yaw_tilt": ("NMPCConfig(tilt_axes='roll_pitch_yaw')", "slalom"),
     # the formulation when issue 13 was filed: no bound on the total roll/pitch/yaw rate
-    # (Constraints.rotation_excess, .rotation_ceiling, .yaw_ceiling), timed against N50_Ts0.01
+    # (Constraints.rotation_excess, .rotation_ceiling, .yaw_ceiling) nor on the perceived yaw
+    # (.perceived_yaw), timed against N50_Ts0.01
     # in the same run: ``formulation_cost``
     "N50_Ts0.01_issue_constraints": ("NMPCConfig(constraints=Constraints(rotation_excess=False, "
-                                     "rotation_ceiling=None, yaw_ceiling=None))", "slalom"),
+                                     "rotation_ceiling=None, yaw_ceiling=None, "
+                                     "perceived_yaw=None))", "slalom"),
     # what the optional parts of the QP cost
     "N50_Ts0.01_no_leg_speed": ("NMPCConfig(constraints=Constraints(leg_velocity=False))",
                                 "slalom"),
+    "N50_Ts0.01_no_perceived_yaw": ("NMPCConfig(constraints=Constraints(perceived_yaw=None))",
+                                    "slalom"),
     "N50_Ts0.01_reduced_vestibular": ("NMPCConfig(vestibular_order='reduced')", "slalom"),
     "graded_2s_N41_forward_sens": ("NMPCConfig(time_steps=(0.01,) * 10 + (0.02,) * 15 + "
                                    "(0.1,) * 16, integrator=Integrator(max_step=0.025, "

@@ -78,7 +78,7 @@ def test_compiled_predictor_equals_the_casadi_integrator(default_mca):
                                                  - mca.model.idx.vestibular.start)
         u = rng.uniform(-2.0, 2.0, mca.model.nu)
         p = [1e-3 * rng.uniform(1, 5), 1e-3 * rng.uniform(1, 5), *rng.uniform(-0.05, 0.05, 2),
-             rng.uniform(0.5, 1.0), rng.uniform(-0.05, 0.05), *rng.uniform(-0.1, 0.1, 2)]
+             rng.uniform(0.5, 1.0), rng.uniform(-0.05, 0.05), *rng.uniform(-0.1, 0.1, 5)]
         np.testing.assert_allclose(predict(x, u, p), np.asarray(F(x, u, p)).ravel(), rtol=1e-12,
                                    atol=1e-14)
 

@@ -209,11 +209,11 @@ def test_after_a_long_turn_the_platform_does_not_yaw_against_it(turn_runs):
     assert not res.event_counts()
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: the NMPC cues the turn's onset fully, reaches "
-                   "the yaw stroke's end and stops there within the turn, which the canals feel "
-                   "as a yaw against it (1.71 s; the classical washout, which hardly cues the "
-                   "turn, 0.08 s); a weight or stroke-aware tune, not a rate bound, is needed")
 def test_while_a_long_turn_lasts_the_platform_does_not_yaw_against_it(turn_runs):
+    """The NMPC cues the turn's onset and reaches the end of its yaw stroke within the turn.
+    Stopping there is a yaw against the turn for the canals (1.71 s of wrong yaw before
+    Constraints.perceived_yaw; the classical washout, which hardly cues the turn, 0.08 s): the
+    band on the perceived yaw makes the plan slow the platform's yaw down early enough."""
     during = turn_runs["nmpc"].t < TURN_END
     wrong = _wrong_yaw_seconds(turn_runs["nmpc"], during)
     washout = _wrong_yaw_seconds(turn_runs["classical"], during)

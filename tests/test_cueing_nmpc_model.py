@@ -147,7 +147,53 @@ def test_rate_rows_follow_the_options(platform):
                                (np.deg2rad([-2.21]), np.deg2rad([2.21])), rtol=1e-12, atol=0)
 
 
-@pytest.mark.parametrize("name", ["rotation_ceiling", "yaw_ceiling"])
+def test_the_perceived_yaw_row_maps_its_band_to_plus_minus_one(platform):
+    """Constraints.perceived_yaw = 0.85: the perceived yaw rate (the canal model's output) in
+    [min(-0.85 thr, r), max(0.85 thr, r)], thr = 2.6 deg/s (Table A.3), r the reference's
+    perceived yaw at the node: r = 5 deg/s gives [-2.21, 5], r = -1 deg/s [-2.21, 2.21]."""
+    m = NMPCModel(NMPCConfig(), platform)           # the default: 0.85
+    assert m.config.constraints.perceived_yaw == 0.85
+    plain = NMPCModel(NMPCConfig(constraints=Constraints(perceived_yaw=None)), platform)
+    assert plain.perceived_rows == {} and m.nh == plain.nh + 1 and m.perceived_axes == [2]
+    k = m.perceived_rows[2]
+    assert k in m.soft_h.tolist() and m.lh[k] == -1.0 and m.uh[k] == 1.0
+    X, U = _random_state(m)
+    for r_deg, lo_deg, hi_deg in ((5.0, -2.21, 5.0), (-1.0, -2.21, 2.21)):
+        lo, hi = np.deg2rad(lo_deg), np.deg2rad(hi_deg)
+        np.testing.assert_allclose(m.perceived_band(np.deg2rad(r_deg), 2), (lo, hi), rtol=1e-12)
+        p = m.stage_weights()
+        p[m.perceived_columns[2]] = np.deg2rad(r_deg)
+        for x, u in zip(X, U):
+            yaw = float(np.asarray(m.f_perceived(x, u)).ravel()[5])
+            h = np.asarray(m.f_h(x, p)).ravel()
+            np.testing.assert_allclose(h[k], (2 * yaw - (hi + lo)) / (hi - lo), rtol=1e-12,
+                                       atol=1e-12)
+
+
+def test_the_perceived_roll_and_pitch_rows_use_their_thresholds(platform):
+    """Constraints.perceived_roll_pitch = 0.85 (off by default): two more rows, the bands of
+    the perceived roll and pitch rates with the thresholds 3.0 and 3.6 deg/s: a roll
+    reference of -6 deg/s gives [-6, 2.55], a pitch reference of 1 deg/s [-3.06, 3.06]."""
+    base = NMPCModel(NMPCConfig(), platform)
+    m = NMPCModel(NMPCConfig(constraints=Constraints(perceived_roll_pitch=0.85)), platform)
+    assert base.config.constraints.perceived_roll_pitch is None and m.nh == base.nh + 2
+    assert m.perceived_axes == [0, 1, 2]
+    k = m.perceived_rows[0]
+    assert m.perceived_rows[1] == k + 1
+    p = m.stage_weights()
+    p[m.perceived_columns[:2]] = np.deg2rad([-6.0, 1.0])
+    lo, hi = np.deg2rad([-6.0, -3.06]), np.deg2rad([2.55, 3.06])
+    X, U = _random_state(m)
+    for x, u in zip(X, U):
+        rate = np.asarray(m.f_perceived(x, u)).ravel()[3:5]
+        h = np.asarray(m.f_h(x, p)).ravel()
+        np.testing.assert_allclose(h[k:k + 2], (2 * rate - (hi + lo)) / (hi - lo), rtol=1e-12,
+                                   atol=1e-12)
+    assert {k, k + 1} <= set(m.soft_h.tolist())
+
+
+@pytest.mark.parametrize("name", ["rotation_ceiling", "yaw_ceiling", "perceived_yaw",
+                                  "perceived_roll_pitch"])
 @pytest.mark.parametrize("value", [0.0, 1.5, float("nan"), "x"])
 def test_rate_ceilings_are_checked(name, value):
     with pytest.raises(ConfigError, match=f"constraints.{name}: got"):
@@ -341,8 +387,8 @@ def test_discrete_map_equals_the_erk_integrator_for_every_step_count(platform):
     X, U = _random_state(m, n=5)
     for x, u in zip(X, U):
         for hv, nv in ((0.01, 2), (0.05, 3), (0.1, 4)):
-            ref = np.asarray(m.integrator(hv, steps=nv)(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0, 0.03, 0.02, -0.01])).ravel()
-            got = np.asarray(phi(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0, 0.03, 0.02, -0.01], hv, nv)).ravel()
+            ref = np.asarray(m.integrator(hv, steps=nv)(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0, 0.03, 0.02, -0.01, 0.04, -0.03, 0.05])).ravel()
+            got = np.asarray(phi(x, u, [1e-3, 2e-3, 0.01, -0.02, 1.0, 0.03, 0.02, -0.01, 0.04, -0.03, 0.05], hv, nv)).ravel()
             np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-14)
 
 

@@ -36,7 +36,7 @@ def test_the_rows_exist_only_with_a_weight(platform, model):
     assert pitch.sustained_axes == [1] and pitch.ny == plain.ny + 1
     np.testing.assert_allclose(pitch.W[pitch.ny_e - 1], 3.0, rtol=0, atol=0)
     # the tilt is a parameter of every model, zero unless the controller writes it
-    assert model.np_ == plain.np_ == 8
+    assert model.np_ == plain.np_ == 11
     np.testing.assert_allclose(plain.stage_weights()[plain.tilt_columns], 0.0, atol=0)
 
 

@@ -181,6 +181,8 @@ def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig |
     else:
         f = np.tile([0.0, 0.0, -m.g], (idx.size, 1))
     ref = np.asarray(m.reference_rows(perceived[idx], f), dtype=float)
+    # the reference's perceived rotation (Constraints.perceived_yaw, .perceived_roll_pitch)
+    node_params[:, m.perceived_columns] = perceived[idx, 3:6]
     if m.sustained_tilt:
         # the low-pass of the drive's force on the oracle's nodes (CostWeights.sustained_tilt)
         node_params[:, m.tilt_columns] = m.sustained_tilt_of(f, None, idx * dt)

@@ -242,6 +242,20 @@ class Constraints:
     vehicle yaw rate (soft, exact L1 penalty; None: off): a yaw above the canals' threshold
     only in the vehicle's direction and no faster than it, so washing the yaw back, or
     rotating against a turn's after-effect, stays below the threshold."""
+    perceived_yaw: float | None = 0.85
+    """Bound the *perceived* yaw rate (the canal model's output) to ``[min(-c thr, r),
+    max(c thr, r)]``, ``c`` this factor of the yaw threshold (Table A.3, 2.6 deg/s), ``r``
+    the reference's perceived yaw rate at the node (soft, exact L1 penalty; None: off): the
+    driver feels no yaw against the one the reference makes them feel, and none while it is
+    below the threshold, including the after-effect of the platform's own yaw stopping at the
+    end of its stroke, which a bound on the platform's rate cannot see. Below 1 for the same
+    reason as :attr:`rotation_ceiling` (measured: at 1 the soft bound is ridden at the
+    threshold and the cue time above it is not reduced)."""
+    perceived_roll_pitch: float | None = None
+    """The same band on the perceived roll and pitch rates (their thresholds 3.0 and 3.6 deg/s;
+    None: off, the default). It removes nearly every wrong roll and pitch cue (the lap: 24 s
+    to 0.01 s) for 1-3 % more surge and sway RMSE (docs/nmpc.md, "The perceived-rotation
+    bands")."""
     accel: tuple[float, float, float] | None = None
     """Bounds on |a_p| (surge, sway, heave) [m/s^2]; None: Table 3 (7.1, 7.1, 10)."""
     angular_accel: tuple[float, float, float] | None = None
@@ -261,7 +275,7 @@ class Constraints:
         if not isinstance(self.rotation_excess, bool):
             raise ConfigError("constraints.rotation_excess", self.rotation_excess,
                               "True or False")
-        for name in ("rotation_ceiling", "yaw_ceiling"):
+        for name in ("rotation_ceiling", "yaw_ceiling", "perceived_yaw", "perceived_roll_pitch"):
             value = getattr(self, name)
             if value is not None:
                 c = positive_float(f"constraints.{name}", value)

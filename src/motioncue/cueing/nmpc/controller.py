@@ -199,6 +199,8 @@ class NonlinearMPC:
             if m.sustained_tilt:
                 self._tilt_ref[:] = self._sustained_tilt(perceived[:, 6:8])
         self._params[:, m.tilt_columns] = self._tilt_ref
+        # the reference's perceived rotation (Constraints.perceived_yaw, .perceived_roll_pitch)
+        self._params[:, m.perceived_columns] = perceived[:, 3:6]
         # this sample's reference rotation bounds the platform's rates (Constraints.
         # rotation_excess, .rotation_ceiling, .yaw_ceiling) wherever the QP is set up in the
         # feedback phase
@@ -290,6 +292,7 @@ class NonlinearMPC:
         m.set_rotation(self._params, self._shifted_reference(self._omega_ref))
         self._params[:, m.tilt_columns] = self._shifted_reference(self._tilt_ref)
         guess = self._shifted_reference(self._perceived)
+        self._params[:, m.perceived_columns] = guess[:, 3:6]
         self.solver.set_reference(guess * self._track, self._params)
         if self._advanced_step:
             # the measured-minus-predicted state of this sample is expected again in the next

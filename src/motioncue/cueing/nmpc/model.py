@@ -42,7 +42,7 @@ adaptive weights live inside the residual so the weight matrix stays constant),
 ``legs - l_neutral`` (6) and ``u`` (nu). The terminal residual is the state part at ``u = 0``.
 
 Parameters ``p = (W_rp, W_vp, omega_ref_roll, omega_ref_pitch, s_track, omega_ref_yaw,
-tilt_roll, tilt_pitch)`` of each node: the weights (the neutral ones with ``"constant"``, eq. 45 at the measured legs with
+tilt_roll, tilt_pitch, r_roll, r_pitch, r_yaw)`` of each node: the weights (the neutral ones with ``"constant"``, eq. 45 at the measured legs with
 ``"measured"``, the thesis, or eq. 45 at the legs the previous plan predicts for that node
 with ``"predicted"``), the scaled vehicle roll, pitch and yaw rate the MCA is asked to cue at
 that node (the preview's ``omega``) [rad/s], and the factor ``s_track`` on the perceived residual
@@ -50,7 +50,9 @@ that node (the preview's ``omega``) [rad/s], and the factor ``s_track`` on the p
 with ``CostWeights.tracking_decay = T``, 1 without a decay; and the sustained tilt at that
 node [rad] (``CostWeights.sustained_tilt``: the roll and pitch whose gravity gives the
 low-passed scaled specific force, see :meth:`NMPCModel.sustained_tilt_of`), read only by the
-optional rows ``beta - tilt`` (one per weighted axis, the last of the state residual).
+optional rows ``beta - tilt`` (one per weighted axis, the last of the state residual); and
+the reference's perceived roll, pitch and yaw rate ``r`` [rad/s], which bound the perceived
+rates (``Constraints.perceived_yaw``, ``.perceived_roll_pitch``, see below).
 
 The tilt-rate limit (Table 1, eq. 40) is meant for the attitude motion the vehicle does not
 have: tilting gravity must stay below the canals' threshold. The specific force and the canals
@@ -75,6 +77,12 @@ total rate is bounded too, to a one-sided band::
     min(-c L, omega_ref) <= beta_rot_dot + beta_tilt_dot <= max(c L, omega_ref)   (roll, pitch)
 
 with ``L`` the Table 1 limit: beyond ``c L`` only in the reference's direction and no faster.
+
+The ceilings bound the platform's rates; ``Constraints.perceived_yaw`` (default 0.85) bounds
+what the canal model makes of them: the perceived yaw rate in ``[min(-c thr, r), max(c thr,
+r)]`` with the yaw threshold ``thr`` and the reference's perceived yaw ``r``, so stopping at
+the end of the yaw stroke is not felt as a yaw against the turn (``.perceived_roll_pitch``
+adds the same on roll and pitch, off by default).
 
 The yaw has no tilt, but the same ceiling (``Constraints.yaw_ceiling``, default 0.85 of Table
 1's 2.6 deg/s) keeps the platform from a yaw rate the vehicle does not have: beyond ``c`` times
@@ -265,13 +273,15 @@ class NMPCModel:
 
         x = ca.SX.sym("x", nx)
         u = ca.SX.sym("u", nu)
-        p = ca.SX.sym("p", 8)
+        p = ca.SX.sym("p", 11)
         self.x, self.u, self.p = x, u, p
-        self.np_ = 8
+        self.np_ = 11
         #: columns of ``p`` that hold the reference's roll, pitch and yaw rate
         self.rotation_columns = [2, 3, 5]
         #: columns of ``p`` that hold the sustained tilt's roll and pitch [rad]
         self.tilt_columns = [6, 7]
+        #: columns of ``p`` that hold the reference's perceived roll, pitch and yaw rate [rad/s]
+        self.perceived_columns = [8, 9, 10]
         ix = self.idx
         b_rot, db_rot = x[ix.beta_rot], x[ix.beta_rot_dot]
         b_tilt, db_tilt = x[ix.beta_tilt], x[ix.beta_tilt_dot]
@@ -364,6 +374,15 @@ class NMPCModel:
             lh += [-1.0] * k
             uh += [1.0] * k
             self.rotation_rows = slice(n0, n0 + k)
+        #: perceived rotation axis (0 roll, 1 pitch, 2 yaw) -> its row of ``h``
+        #: (Constraints.perceived_roll_pitch, .perceived_yaw)
+        self.perceived_rows = {}
+        for axis in self.perceived_axes:
+            lo, hi = self.perceived_band(p[self.perceived_columns[axis]], axis, casadi=True)
+            h.append((2 * perceived[3 + axis] - (hi + lo)) / (hi - lo))
+            lh.append(-1.0)
+            uh.append(1.0)
+            self.perceived_rows[axis] = len(lh) - 1
         if c.leg_velocity:
             vmax = self.leg_velocity_max - c.leg_velocity_margin
             if vmax <= 0:
@@ -517,9 +536,9 @@ class NMPCModel:
         :meth:`tracking_scale`) and no sustained tilt (columns 6 and 7)."""
         if legs is None or self.config.adaptive.mode == "constant":
             a = self.config.adaptive
-            return np.array([a.position_neutral, a.velocity_neutral, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+            return np.array([a.position_neutral, a.velocity_neutral, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         w_r, w_v = self.law(np.asarray(legs, dtype=float))
-        return np.array([float(w_r), float(w_v), 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+        return np.array([float(w_r), float(w_v), 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
     def tracking_scale(self, offsets) -> np.ndarray:
         """Column 4 of the parameters at nodes ``offsets`` [s] ahead: ``exp(-tau / (2 T))``,
@@ -549,6 +568,28 @@ class NMPCModel:
             a, b = rate_band(omega_ref[2:3], lim[2:3], False, c.yaw_ceiling, *fns)
             lo.append(a), hi.append(b)
         return cat(lo), cat(hi)
+
+    @property
+    def perceived_axes(self) -> list[int]:
+        """Rotation axes (0 roll, 1 pitch, 2 yaw) whose perceived rate has a band."""
+        c = self.config.constraints
+        return ([0, 1] if c.perceived_roll_pitch is not None else []) \
+            + ([2] if c.perceived_yaw is not None else [])
+
+    def perceived_band(self, r, axis: int, casadi: bool = False):
+        """``(lo, hi)`` of the perceived rate on rotation ``axis`` (0 roll, 1 pitch, 2 yaw)
+        that ``Constraints.perceived_roll_pitch`` / ``.perceived_yaw`` ``c`` allows for the
+        reference's perceived rate ``r`` there [rad/s]: ``[min(-c thr, r), max(c thr, r)]``
+        with ``thr`` the axis' threshold (Table A.3; :func:`rate_band` without the excess
+        band)."""
+        c = self.config.constraints
+        factor = c.perceived_yaw if axis == 2 else c.perceived_roll_pitch
+        thr = vestibular.THRESHOLDS.as_array()[3 + axis]
+        fns = ()
+        if casadi:
+            import casadi as ca
+            fns = (ca.fmax, ca.fmin)
+        return rate_band(r, thr, False, factor, *fns)
 
     def set_rotation(self, params: np.ndarray, omega_ref) -> None:
         """Write the reference's roll, pitch and yaw rate ``omega_ref`` (nodes, 3) [rad/s]
@@ -603,5 +644,5 @@ class NMPCModel:
             "angular_accel_limits": self.angular_accel_limits.tolist(),
             "tilt_rate_limits": self.tilt_rate_limits.tolist(),
             "vestibular": [m.tolist() for m in self.vestibular_matrices],
-            "nx": self.nx, "nu": self.nu, "ny": self.ny, "nh": self.nh, "model_version": 6,
+            "nx": self.nx, "nu": self.nu, "ny": self.ny, "nh": self.nh, "model_version": 7,
         }
