@@ -80,8 +80,7 @@ CONFIGS = {
     "N50_Ts0.01_yaw_tilt": ("NMPCConfig(tilt_axes='roll_pitch_yaw')", "slalom"),
     # the formulation when issue 13 was filed: no bound on the total roll/pitch/yaw rate
     # (Constraints.rotation_excess, .rotation_ceiling, .yaw_ceiling) nor on the perceived yaw
-    # (.perceived_yaw), timed against N50_Ts0.01
-    # in the same run: ``formulation_cost``
+    # (.perceived_yaw), timed against N50_Ts0.01 in the same run: ``formulation_cost``
     "N50_Ts0.01_issue_constraints": ("NMPCConfig(constraints=Constraints(rotation_excess=False, "
                                      "rotation_ceiling=None, yaw_ceiling=None, "
                                      "perceived_yaw=None))", "slalom"),

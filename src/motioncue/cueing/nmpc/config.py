@@ -48,16 +48,23 @@ _HPIPM_MODES = ("SPEED_ABS", "SPEED", "BALANCE", "ROBUST")
 _ERK_ORDERS = (1, 2, 4)  # acados' ERK tableaus: Euler, explicit midpoint, classic RK4
 
 
-def _triple(name: str, value, unit: str, allow_zero: bool = True) -> tuple[float, float, float]:
+def _numbers(name: str, value, unit: str, n: int, allow_zero: bool = True) -> tuple[float, ...]:
+    """``value`` as ``n`` finite numbers >= 0 (> 0 without ``allow_zero``); a number stands for
+    all ``n``."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = (value, value, value)
+        value = (value,) * n
+    expected = f"a number or {('two', 'three')[n - 2]} numbers [{unit}]"
     try:
         items = tuple(value)
     except TypeError:
-        raise ConfigError(name, value, f"a number or three numbers [{unit}]") from None
-    if len(items) != 3:
-        raise ConfigError(name, value, f"a number or three numbers [{unit}]")
+        raise ConfigError(name, value, expected) from None
+    if len(items) != n:
+        raise ConfigError(name, value, expected)
     return tuple(positive_float(name, v, unit=unit, allow_zero=allow_zero) for v in items)
+
+
+def _triple(name: str, value, unit: str, allow_zero: bool = True) -> tuple[float, float, float]:
+    return _numbers(name, value, unit, 3, allow_zero)
 
 
 def _set(obj, name: str, value) -> None:
@@ -103,13 +110,13 @@ class CostWeights:
     terminal: float = 10.0
     """Terminal weight P = terminal * (state part of the stage weights) [-]."""
     sustained_tilt: tuple[float, float] = (0.0, 0.0)
-    """Weights (roll, pitch) on the platform's total roll and pitch minus the *sustained tilt*: the attitude
-    whose gravity supplies the low-passed scaled specific force (time constant
-    :attr:`sustained_tilt_time`) [1/rad^2] (not in the thesis: 0, no such row; a number
-    applies to both). It tells the
-    plan which part of a force to tilt for (the part a classical washout's tilt channel
-    passes) and which to leave to translation, which the constant prediction cannot: it holds
-    every force, so every force looks worth the tilt (see :mod:`.model`)."""
+    """Weights (roll, pitch) on the platform's total roll and pitch minus the *sustained
+    tilt*: the attitude whose gravity supplies the low-passed scaled specific force (time
+    constant :attr:`sustained_tilt_time`) [1/rad^2] (not in the thesis: 0, no such row; a
+    number applies to both). It tells the plan which part of a force to tilt for (the part a
+    classical washout's tilt channel passes) and which to leave to translation, which the
+    constant prediction cannot: it holds every force, so every force looks worth the tilt
+    (see :mod:`.model`)."""
     sustained_tilt_time: float = 1.0
     """Time constant of the first-order low-pass of the sustained tilt [s]."""
     tracking_decay: float | None = None
@@ -129,19 +136,8 @@ class CostWeights:
         for name in ("rot_rate", "rot_angle", "tilt_rate", "tilt_angle", "legs", "terminal"):
             _set(self, name, positive_float(f"weights.{name}", getattr(self, name),
                                             allow_zero=True))
-        st = self.sustained_tilt
-        if isinstance(st, (int, float)) and not isinstance(st, bool):
-            st = (st, st)
-        try:
-            st = tuple(st)
-        except TypeError:
-            st = None
-        if st is None or len(st) != 2:
-            raise ConfigError("weights.sustained_tilt", self.sustained_tilt,
-                              "a number or two numbers (roll, pitch) [1/rad^2]")
-        _set(self, "sustained_tilt", tuple(positive_float("weights.sustained_tilt", v,
-                                                          unit="1/rad^2", allow_zero=True)
-                                           for v in st))
+        _set(self, "sustained_tilt", _numbers("weights.sustained_tilt", self.sustained_tilt,
+                                              "1/rad^2", 2))
         _set(self, "sustained_tilt_time", positive_float("weights.sustained_tilt_time",
                                                          self.sustained_tilt_time, unit="s"))
         if self.tracking_decay is not None:
@@ -204,7 +200,7 @@ class AdaptiveWeights:
         if f > 1.0:
             raise ConfigError("adaptive.floor", f, "a fraction in (0, 1]")
         _set(self, "axis_factor", _triple("adaptive.axis_factor", self.axis_factor, "-",
-                                                allow_zero=False))
+                                          allow_zero=False))
 
 
 @dataclass(frozen=True)

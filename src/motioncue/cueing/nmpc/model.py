@@ -139,6 +139,12 @@ def rate_band(omega_ref, limit, excess: bool, ceiling: float | None, fmax=np.max
     return fmax(omega_ref - limit, lo), fmin(omega_ref + limit, hi)
 
 
+def _lag(z, f, a):
+    """One step of a first-order lag from ``z`` towards the held input ``f``, ``a`` =
+    ``exp(-h / T)``."""
+    return f + (z - f) * a
+
+
 @dataclass(frozen=True)
 class StateIndex:
     """Slices of the state vector."""
@@ -273,9 +279,9 @@ class NMPCModel:
 
         x = ca.SX.sym("x", nx)
         u = ca.SX.sym("u", nu)
-        p = ca.SX.sym("p", 11)
-        self.x, self.u, self.p = x, u, p
         self.np_ = 11
+        p = ca.SX.sym("p", self.np_)
+        self.x, self.u, self.p = x, u, p
         #: columns of ``p`` that hold the reference's roll, pitch and yaw rate
         self.rotation_columns = [2, 3, 5]
         #: columns of ``p`` that hold the sustained tilt's roll and pitch [rad]
@@ -331,7 +337,7 @@ class NMPCModel:
         self.sustained_axes = [i for i in (0, 1) if w.sustained_tilt[i] > 0]
         self.sustained_tilt = bool(self.sustained_axes)
         for i in self.sustained_axes:
-            state_res.append(beta[i] - p[6 + i])
+            state_res.append(beta[i] - p[self.tilt_columns[i]])
         self.y = ca.vertcat(*state_res, u)
         self.y_e = ca.substitute(ca.vertcat(*state_res), u, ca.DM.zeros(nu))
         self.ny, self.ny_e = int(self.y.shape[0]), int(self.y_e.shape[0])
@@ -530,15 +536,18 @@ class NMPCModel:
         return out
 
     def stage_weights(self, legs=None) -> np.ndarray:
-        """Parameters ``(W_rp, W_vp, 0, 0, 1, 0, 0, 0)``: neutral weights, or eq. 45 at ``legs``, no
-        reference rotation (columns 2, 3 and 5, the preview's roll, pitch and yaw rate:
-        :meth:`set_rotation`), an undecayed tracking weight (column 4, see
-        :meth:`tracking_scale`) and no sustained tilt (columns 6 and 7)."""
+        """Parameters (:attr:`np_`): the neutral weights ``W_rp, W_vp``, or eq. 45 at ``legs``,
+        an undecayed tracking weight (column 4, see :meth:`tracking_scale`) and zeros else: no
+        reference rotation (:attr:`rotation_columns`, :meth:`set_rotation`), no sustained tilt
+        (:attr:`tilt_columns`) and no perceived reference rotation (:attr:`perceived_columns`)."""
+        out = np.zeros(self.np_)
         if legs is None or self.config.adaptive.mode == "constant":
             a = self.config.adaptive
-            return np.array([a.position_neutral, a.velocity_neutral, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-        w_r, w_v = self.law(np.asarray(legs, dtype=float))
-        return np.array([float(w_r), float(w_v), 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+            out[0], out[1] = a.position_neutral, a.velocity_neutral
+        else:
+            out[:2] = [float(w) for w in self.law(np.asarray(legs, dtype=float))]
+        out[4] = 1.0
+        return out
 
     def tracking_scale(self, offsets) -> np.ndarray:
         """Column 4 of the parameters at nodes ``offsets`` [s] ahead: ``exp(-tau / (2 T))``,
@@ -611,10 +620,10 @@ class NMPCModel:
         z = np.empty((f.shape[0], 2))
         z[0] = f[0, :2] if z0 is None else np.asarray(z0, dtype=float)[:2]
         if f.shape[0] > 1:
-            tau = np.asarray(offsets, dtype=float)
-            a = np.exp(-np.diff(tau) / self.config.weights.sustained_tilt_time)
+            a = np.exp(-np.diff(np.asarray(offsets, dtype=float))
+                       / self.config.weights.sustained_tilt_time)
             for k in range(f.shape[0] - 1):
-                z[k + 1] = f[k, :2] + (z[k] - f[k, :2]) * a[k]
+                z[k + 1] = _lag(z[k], f[k, :2], a[k])
         theta = np.arcsin(np.clip(z[:, 0] / self.g, -0.5, 0.5))
         phi = -np.arcsin(np.clip(z[:, 1] / (self.g * np.cos(theta)), -0.5, 0.5))
         return np.column_stack([phi, theta])
@@ -623,8 +632,7 @@ class NMPCModel:
         """The sustained-tilt low-pass state ``z`` (2,) one sample ``h`` [s] on, with the
         force ``f`` (3,) held over it."""
         a = np.exp(-h / self.config.weights.sustained_tilt_time)
-        f = np.asarray(f, dtype=float)[:2]
-        return f + (np.asarray(z, dtype=float)[:2] - f) * a
+        return _lag(np.asarray(z, dtype=float)[:2], np.asarray(f, dtype=float)[:2], a)
 
     def rotation_excess(self, x, omega_ref) -> np.ndarray:
         """Total roll and pitch Euler rate of state(s) ``x`` minus ``omega_ref`` (..., 2)
