@@ -232,22 +232,24 @@ def _load_scenario(args):
 
 def _mca_options(args, mcas) -> dict[str, dict]:
     """``--mca-opt [MCA.]KEY=VALUE`` per MCA. A key without a prefix goes to every MCA that takes
-    it (with one MCA, to that one); a key no MCA takes is refused with the allowed names."""
+    it (with one MCA, to that one); a key no MCA takes is refused with the allowed names. KEY
+    may name a field of a nested config (``constraints.perceived_yaw=none``)."""
     from .cueing.registry import allowed_options, check_options
     from .errors import ConfigError
 
     per: dict[str, dict] = {m: {} for m in mcas}
     for key, value in parse_options("--mca-opt", args.mca_opt).items():
         prefix, dot, name = key.partition(".")
-        if dot and prefix not in per:
+        if dot and prefix not in per and prefix in mca_names():
             raise ConfigError("--mca-opt", key, "KEY or MCA.KEY with MCA one of " + ", ".join(mcas))
-        if dot:
+        if dot and prefix in per:
             targets = [prefix]
         else:
-            takers = [m for m in mcas if (allowed_options(m) is None or key in allowed_options(m))]
+            name, head = key, prefix
+            takers = [m for m in mcas if (allowed_options(m) is None or head in allowed_options(m))]
             targets = takers if takers and len(mcas) > 1 else list(mcas)
         for m in targets:
-            per[m][name if dot else key] = value
+            per[m][name] = value
     for m, options in per.items():
         try:
             check_options(m, options)

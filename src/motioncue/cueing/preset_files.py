@@ -21,6 +21,8 @@ A preset file looks like::
     score = 0.62
 
 Unknown ``params`` names are refused with one line naming the config class and its fields.
+TOML has no null: a field that may be None (e.g. a constraint that is off) is written and read
+as the string ``"none"``.
 """
 
 from __future__ import annotations
@@ -29,13 +31,18 @@ import dataclasses
 import inspect
 import math
 import tomllib
+import typing
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, InputDataError
 
-__all__ = ["write_preset", "read_preset", "apply_params", "make_from_preset", "to_toml_value",
-           "is_preset_file"]
+__all__ = ["write_preset", "read_preset", "apply_params", "apply_nested", "make_from_preset",
+           "to_toml_value", "is_preset_file"]
+
+#: how a preset file spells None (TOML has no null)
+NONE = "none"
 
 
 def is_preset_file(value) -> bool:
@@ -44,11 +51,12 @@ def is_preset_file(value) -> bool:
 
 
 def to_toml_value(value: Any) -> Any:
-    """A config value as TOML can hold it: tuples as lists, dataclasses as tables; None is
-    refused (TOML has no null)."""
+    """A config value as TOML can hold it: tuples as lists, dataclasses as tables, None as
+    :data:`NONE`."""
+    if value is None:
+        return NONE
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: to_toml_value(getattr(value, f.name)) for f in dataclasses.fields(value)
-                if getattr(value, f.name) is not None}
+        return {f.name: to_toml_value(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, (tuple, list)):
         return [to_toml_value(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
@@ -93,12 +101,28 @@ def read_preset(path) -> dict[str, Any]:
     return data
 
 
-def _coerce(current: Any, value: Any, where: str, source: str | None):
-    """``value`` from TOML in the shape of the config's ``current`` value."""
+@cache
+def _optional_fields(cls) -> frozenset[str]:
+    """Names of the fields of the dataclass ``cls`` whose type admits None."""
+    try:
+        hints = typing.get_type_hints(cls)
+    except (NameError, TypeError):   # an annotation that does not resolve: no field is
+        return frozenset()           # optional, and "none" reaches the config's own check
+    return frozenset(name for name, t in hints.items() if type(None) in typing.get_args(t))
+
+
+def _coerce(current: Any, value: Any, where: str, source: str | None, optional: bool = False):
+    """``value`` from TOML in the shape of the config's ``current`` value; :data:`NONE` is
+    None for a field that may be None."""
+    if optional and (value is None or (isinstance(value, str) and value.strip().lower() == NONE)):
+        return None
     if dataclasses.is_dataclass(current) and not isinstance(current, type):
         if not isinstance(value, dict):
             raise ConfigError(where, value, f"a table of {type(current).__name__} fields", source=source)
         return apply_params(current, value, where, source)
+    if isinstance(value, dict) and current is not None:
+        raise ConfigError(where, value, f"a {type(current).__name__}, not a table of fields",
+                          source=source)
     if isinstance(current, tuple) and isinstance(value, list):
         return tuple(value)
     return value
@@ -107,13 +131,50 @@ def _coerce(current: Any, value: Any, where: str, source: str | None):
 def apply_params(config, params: dict[str, Any], owner: str = "preset params", source: str | None = None):
     """``config`` with the fields in ``params`` replaced (nested tables into nested configs)."""
     names = [f.name for f in dataclasses.fields(config)]
+    optional = _optional_fields(type(config))
     changes = {}
     for key, value in params.items():
         if key not in names:
             raise ConfigError(f"{owner}.{key}", value, f"a field of {type(config).__name__}: "
                               + ", ".join(names), source=source)
-        changes[key] = _coerce(getattr(config, key), value, f"{owner}.{key}", source)
+        changes[key] = _coerce(getattr(config, key), value, f"{owner}.{key}", source,
+                               optional=key in optional)
     return dataclasses.replace(config, **changes)
+
+
+def _config_of(mca, name: str, source: str | None = None):
+    config = getattr(mca, "config", None)
+    if config is None or not dataclasses.is_dataclass(config):
+        raise ConfigError("preset mca", name, "an MCA with a config dataclass", source=source)
+    return config
+
+
+def _rebuilt(mca, config, platform):
+    """An MCA of ``mca``'s class on ``config``."""
+    cls = type(mca)
+    kwargs = {"platform": platform} if "platform" in inspect.signature(cls).parameters else {}
+    return cls(config, **kwargs)
+
+
+def apply_nested(mca, name: str, options: dict[str, Any], platform):
+    """``mca`` rebuilt with dotted options ``{"constraints.perceived_yaw": None, ...}``
+    replacing fields of its config's nested configs (``make(name, **options)``, ``--mca-opt``).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``name.KEY`` for a field the config does not have, or a value it refuses.
+    """
+    params: dict[str, Any] = {}
+    for key, value in options.items():
+        *path, leaf = key.split(".")
+        node = params
+        for part in path:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{name}.{key}", value, f"one value per field ({part} is set twice)")
+        node[leaf] = value
+    return _rebuilt(mca, apply_params(_config_of(mca, name), params, owner=name), platform)
 
 
 def make_from_preset(builder, name: str, path, platform, dt: float, scenario=None, reference=None,
@@ -124,10 +185,5 @@ def make_from_preset(builder, name: str, path, platform, dt: float, scenario=Non
     if data["mca"] != name:
         raise ConfigError("preset mca", data["mca"], f"{name!r} (the MCA asked for)", source=str(path))
     mca = builder(platform, dt, scenario=scenario, reference=reference, **{**data["builder"], **options})
-    config = getattr(mca, "config", None)
-    if config is None or not dataclasses.is_dataclass(config):
-        raise ConfigError("preset mca", name, "an MCA with a config dataclass", source=str(path))
-    config = apply_params(config, data["params"], source=str(path))
-    cls = type(mca)
-    kwargs = {"platform": platform} if "platform" in inspect.signature(cls).parameters else {}
-    return cls(config, **kwargs)
+    config = apply_params(_config_of(mca, name, str(path)), data["params"], source=str(path))
+    return _rebuilt(mca, config, platform)

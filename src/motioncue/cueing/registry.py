@@ -101,8 +101,10 @@ def make(name: str, platform=None, dt: float = 0.01, scenario=None, reference=No
         (:mod:`motioncue.cueing.preset_files`): its ``mca`` must be ``name``, its ``[builder]``
         options are passed to the builder and its ``[params]`` replace config fields (an unknown
         field is refused). Any other ``preset`` (e.g. ``"davsi"``) is the builder's named preset.
+        A dotted name replaces a field of a nested config after the builder has run, e.g.
+        ``make("nmpc", **{"constraints.perceived_yaw": None})``.
     """
-    from .preset_files import is_preset_file, make_from_preset
+    from .preset_files import apply_nested, is_preset_file, make_from_preset
 
     builder = _builder(name)
     preset = options.get("preset")
@@ -114,10 +116,14 @@ def make(name: str, platform=None, dt: float = 0.01, scenario=None, reference=No
         from ..platform import StewartPlatform
 
         platform = StewartPlatform.preset("davsi")
+    nested = {k: v for k, v in options.items() if "." in k}
+    options = {k: v for k, v in options.items() if "." not in k}
     if from_file:
-        return make_from_preset(builder, name, preset, platform, dt, scenario=scenario,
-                                reference=reference, **options)
-    return builder(platform, dt, scenario=scenario, reference=reference, **options)
+        mca = make_from_preset(builder, name, preset, platform, dt, scenario=scenario,
+                               reference=reference, **options)
+    else:
+        mca = builder(platform, dt, scenario=scenario, reference=reference, **options)
+    return apply_nested(mca, name, nested, platform) if nested else mca
 
 
 # Where the ``**overrides`` of the built-in builders go (module, config class) and the config
@@ -168,7 +174,7 @@ def check_options(name: str, options: dict) -> None:
     if allowed is None:
         return
     for key, value in options.items():
-        if key not in allowed:
+        if key.partition(".")[0] not in allowed:
             raise ConfigError(f"{name}.{key}", value, f"an option of MCA {name!r}: "
                               + ("one of " + ", ".join(allowed) if allowed else "it takes none"))
 
