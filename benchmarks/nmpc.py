@@ -55,6 +55,8 @@ from _common import jitter_floor, machine, pin, timing_stats  # benchmarks/ is o
 TARGETS = {"n50_ts001_total_p99_s": 0.005, "n50_ts001_feedback_p99_s": 0.002,
            "look_ahead_2s_total_p99_s": 0.010}
 
+_ISSUE_ROWS = ("Constraints(rotation_excess=False, rotation_ceiling=None, yaw_ceiling=None, "
+               "perceived_yaw=None)")
 # name -> (config expression evaluated in the child, scenario)
 _FINE = "Integrator(max_step=0.025)"   # ERK2 stays stable: 0.025 s * 62.5 rad/s = 1.56 < 2
 CONFIGS = {
@@ -78,12 +80,15 @@ CONFIGS = {
     "N50_Ts0.01_forward_sens": ("NMPCConfig(integrator=Integrator(sensitivities='forward'))",
                                 "slalom"),
     "N50_Ts0.01_yaw_tilt": ("NMPCConfig(tilt_axes='roll_pitch_yaw')", "slalom"),
-    # the formulation when issue 13 was filed: no bound on the total roll/pitch/yaw rate
+    # the controller when issue 13 was filed: no bound on the total roll/pitch/yaw rate
     # (Constraints.rotation_excess, .rotation_ceiling, .yaw_ceiling) nor on the perceived yaw
-    # (.perceived_yaw), timed against N50_Ts0.01 in the same run: ``formulation_cost``
-    "N50_Ts0.01_issue_constraints": ("NMPCConfig(constraints=Constraints(rotation_excess=False, "
-                                     "rotation_ceiling=None, yaw_ceiling=None, "
-                                     "perceived_yaw=None))", "slalom"),
+    # (.perceived_yaw), and the QP condensed to N // 5 = 10 blocks (the rule until
+    # 2026-12-18), timed against N50_Ts0.01 in the same run: ``formulation_cost``
+    "N50_Ts0.01_issue_constraints": (f"NMPCConfig(constraints={_ISSUE_ROWS}, "
+                                     "solver=SolverOptions(qp_cond_n=10))", "slalom"),
+    # the same rows with today's condensing, timed against N50_Ts0.01: ``rows_cost``, what
+    # the rows cost at equal solver settings
+    "N50_Ts0.01_issue_rows": (f"NMPCConfig(constraints={_ISSUE_ROWS})", "slalom"),
     # what the optional parts of the QP cost
     "N50_Ts0.01_no_leg_speed": ("NMPCConfig(constraints=Constraints(leg_velocity=False))",
                                 "slalom"),
@@ -268,7 +273,7 @@ def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "co
 
 
 
-#: short back-to-back pairs per comparison (product_default, formulation_cost)
+#: short back-to-back pairs per comparison (product_default, formulation_cost, rows_cost)
 PAIRS = 7
 
 
@@ -323,6 +328,8 @@ def run(out_path, quick: bool = False) -> dict:
     issue = "N50_Ts0.01_issue_constraints"
     before = timing.get(issue) or _child(issue, quick)
     bounds = _pairs(issue, "N50_Ts0.01", 0 if quick else PAIRS)
+    rows = "N50_Ts0.01_issue_rows"
+    rows_pairs = _pairs(rows, "N50_Ts0.01", 0 if quick else PAIRS)
     rt = _child("N50_Ts0.01", quick, realtime=True)
     paced = {w: _child("N50_Ts0.01", quick, pace=w) for w in ("sleep", "spin")}
     breakdown = [_child(name, quick, prediction="breakdown")
@@ -354,6 +361,9 @@ def run(out_path, quick: bool = False) -> dict:
         # the median step of make("nmpc") over the one it replaced, measured in this run
         "product_default": _versus(timing.get("make_default"), default, rounds),
         "formulation_cost": _versus(default, before, bounds),
+        # the rows alone: the same solver settings on both sides
+        "rows_cost": _versus(default, timing.get(rows) or rows_pairs[0][0], rows_pairs)
+        if rows_pairs or rows in timing else None,
         "look_ahead_2s_best": None if best_ahead is None else
         {"config": best_ahead["config"], "total": best_ahead["total"],
          "feedback": best_ahead["feedback"]},
@@ -412,7 +422,8 @@ if __name__ == "__main__":
         if pd:
             print(f"make('nmpc') over {pd['versus']}: median ratio {pd['median_ratio']:.3f} "
                   f"(pairs {', '.join(f'{r:.3f}' for r in pd['median_ratios'])})")
-        fc = res["formulation_cost"]
-        if fc:
-            print(f"{fc['config']} over {fc['versus']}: median ratio {fc['median_ratio']:.3f} "
-                  f"(pairs {', '.join(f'{r:.3f}' for r in fc['median_ratios'])})")
+        for key in ("formulation_cost", "rows_cost"):
+            fc = res[key]
+            if fc:
+                print(f"{key}: {fc['config']} over {fc['versus']}: median ratio "
+                      f"{fc['median_ratio']:.3f} (pairs {', '.join(f'{r:.3f}' for r in fc['median_ratios'])})")

@@ -6,7 +6,7 @@ import pytest
 
 from motioncue import frames, vestibular
 from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, CostWeights, Integrator,
-                                   NMPCConfig, graded_steps, uniform_steps)
+                                   NMPCConfig, SolverOptions, graded_steps, uniform_steps)
 from motioncue.cueing.nmpc.model import NMPCModel, erk_step
 from motioncue.cueing.nmpc.weights import barrier_sum, calibrate
 from motioncue.errors import ConfigError
@@ -331,6 +331,19 @@ def test_grids_and_solver_key():
     # ... but the per-axis factor lives in the weight matrix, which is generated code
     d = NMPCConfig(adaptive=AdaptiveWeights(axis_factor=(0.5, 1.0, 1.0))).solver_key()
     assert d != a
+
+
+def test_the_qp_is_condensed_to_blocks_of_two_intervals():
+    """The default condensing rule is N // 2, and the solver key holds the resolved horizon:
+    a solver built under the old rule (N // 5, key None) is not reused."""
+    assert NMPCConfig().qp_cond_horizon == 25
+    assert NMPCConfig(time_steps=uniform_steps(41, 0.01)).qp_cond_horizon == 20
+    assert NMPCConfig(time_steps=uniform_steps(1, 0.01)).qp_cond_horizon == 1
+    assert NMPCConfig(solver=SolverOptions(qp_cond_n=10)).qp_cond_horizon == 10
+    assert NMPCConfig().solver_key() == NMPCConfig(solver=SolverOptions(qp_cond_n=25)).solver_key()
+    assert NMPCConfig().solver_key() != NMPCConfig(solver=SolverOptions(qp_cond_n=10)).solver_key()
+    with pytest.raises(ConfigError, match="solver.qp_cond_n.*51.*N = 50"):
+        NMPCConfig(solver=SolverOptions(qp_cond_n=51))
 
 
 def test_state_split_round_trip(platform):

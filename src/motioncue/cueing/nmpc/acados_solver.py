@@ -246,7 +246,7 @@ class AcadosRTISolver:
             so.sim_method_num_steps = np.array(self._steps, dtype=np.int64)
         so.qp_solver = s.qp_solver
         so.hpipm_mode = s.hpipm_mode
-        so.qp_solver_cond_N = s.qp_cond_n if s.qp_cond_n is not None else max(1, cfg.N // 5)
+        so.qp_solver_cond_N = cfg.qp_cond_horizon
         so.qp_solver_iter_max = s.qp_iter_max
         so.qp_solver_warm_start = s.qp_warm_start
         so.qp_solver_ric_alg = s.qp_ric_alg

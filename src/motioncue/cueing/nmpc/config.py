@@ -338,7 +338,8 @@ class SolverOptions:
     hpipm_mode: HpipmMode = "SPEED"
     """HPIPM preset."""
     qp_cond_n: int | None = None
-    """Horizon after partial condensing; None: ``max(1, N // 5)``."""
+    """Horizon after partial condensing; None: ``max(1, N // 2)``, blocks of two intervals
+    (:attr:`NMPCConfig.qp_cond_horizon`)."""
     qp_iter_max: int = 50
     """Iteration limit of the QP solver."""
     qp_tol: float | None = 1e-4
@@ -512,6 +513,9 @@ class NMPCConfig:
                            ("solver", SolverOptions), ("fallback", FallbackOptions)):
             if not isinstance(getattr(self, name), kind):
                 raise ConfigError(name, getattr(self, name), f"a {kind.__name__}")
+        if self.solver.qp_cond_n is not None and self.solver.qp_cond_n > len(steps):
+            raise ConfigError("solver.qp_cond_n", self.solver.qp_cond_n,
+                              f"at most the number of intervals N = {len(steps)}")
 
     @property
     def N(self) -> int:
@@ -522,6 +526,18 @@ class NMPCConfig:
     def look_ahead(self) -> float:
         """Length of the horizon [s]."""
         return float(sum(self.time_steps))
+
+    @property
+    def qp_cond_horizon(self) -> int:
+        """The QP's horizon after partial condensing: ``solver.qp_cond_n``, or blocks of two
+        intervals (``N // 2``). Measured on the slalom (seven back-to-back pairs each, docs/
+        nmpc.md "What it costs"): at N = 50 blocks of two are 13 % faster than blocks of five
+        (``N // 5``, the rule until 2026-12-18) and 12 % faster than no condensing; at the
+        graded N = 41 of ``make("nmpc")`` 8 % and 11 %. HPIPM's Riccati recursion costs about
+        ``(nx + nu_block)^3`` per block, and two intervals' inputs (2 x 8) are few against the
+        ~28 states, while five (40) are not."""
+        n = self.solver.qp_cond_n
+        return int(n) if n is not None else max(1, self.N // 2)
 
     def replace(self, **changes) -> "NMPCConfig":
         """A copy with ``changes`` applied (``dataclasses.replace``)."""
@@ -540,4 +556,5 @@ class NMPCConfig:
             data.pop(name)
         data["axis_factor"] = list(self.adaptive.axis_factor)
         data["solver"].pop("feedback")
+        data["solver"]["qp_cond_n"] = self.qp_cond_horizon   # the resolved rule, not None
         return data
