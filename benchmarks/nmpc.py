@@ -36,10 +36,17 @@ p99/median that the machine alone produces. ``acados_breakdown`` splits the phas
 QP-feedback configuration with acados' own timers: in the feedback phase the QP's partial
 condensing (``qp_xcond``) and the interior-point iterations (``qp_solver_call``); in the
 preparation phase the linearisation (``lin``).
+
+The ratios of two controllers (``product_default``, ``formulation_cost``, ``rows_cost``:
+:data:`RATIOS`) are not taken from two child processes, which a shared VM's drifting speed
+moves by +-20 % against each other: one child records both controllers' closed loops on the
+slalom and then replays the records, timing the two in turns sample by sample
+(:func:`_interleaved`).
 """
 
 from __future__ import annotations
 
+import copy
 import gc
 import json
 import os
@@ -257,6 +264,97 @@ def _breakdown(name: str) -> dict:
     return out
 
 
+class _Recorder:
+    """Wraps an MCA in closed loop and keeps a copy of what ``reset`` and each ``step`` got."""
+
+    def __init__(self, mca):
+        self.mca, self.name, self.dt, self.horizon = mca, mca.name, mca.dt, mca.horizon
+        self.start, self.calls, self.commands = None, [], []
+
+    def reset(self, state):
+        self.start = copy.deepcopy(state)
+        self.mca.reset(state)
+
+    def step(self, inp, state):
+        self.calls.append((copy.deepcopy(inp), copy.deepcopy(state)))
+        cmd = self.mca.step(inp, state)
+        self.commands.append(np.asarray(cmd.pose, dtype=float).copy())
+        return cmd
+
+    def diagnostics(self):
+        return self.mca.diagnostics()
+
+
+def _interleaved(old: str, new: str, quick: bool) -> dict:
+    """Child process: ``new``'s step time over ``old``'s with the two timed step by step in
+    turns, in one process.
+
+    Each controller first runs its own closed loop on the configuration's drive (untimed) and
+    its inputs and measured states are recorded; then both are reset and replayed through
+    those records, sample ``k`` of one right after sample ``k`` of the other (the order
+    swapped every sample). A controller is deterministic, so the replay solves the very QPs of
+    its closed loop; and the two are timed microseconds apart, so a drift of the machine's
+    speed, which moves two child processes run one after the other by +-20 % on a shared VM,
+    is common to both. The ratio is that of the medians over the samples after the drive has
+    started (``active``: the slalom's first 2.5 s hold the vehicle still)."""
+    from motioncue import scenarios, simulate
+    from motioncue.cueing import make  # noqa: F401
+    from motioncue.platform import StewartPlatform  # noqa: F401
+    from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, Integrator,  # noqa: F401
+                                       NMPCConfig, NonlinearMPC, SolverOptions, graded_steps,
+                                       uniform_steps)
+
+    scen = CONFIGS[new][1]
+    if CONFIGS[old][1] != scen:
+        raise ValueError(f"{old} and {new} run on different drives")
+    sc = scenarios.get(scen)
+    duration = 6.0 if quick else None
+    runs = []
+    for name in (old, new):
+        mca = NonlinearMPC(eval(CONFIGS[name][0]))  # noqa: S307 - expressions of this file only
+        rec = _Recorder(mca)
+        simulate(sc, rec, duration=duration)
+        runs.append(rec)
+    n = min(len(r.calls) for r in runs)
+    wall = np.zeros((2, n))
+    cpu = np.zeros((2, n))
+    poses = np.zeros((2, n, 6))
+    for r in runs:
+        r.mca.reset(copy.deepcopy(r.start))
+    gc.collect()
+    gc.disable()
+    try:
+        for k in range(n):
+            for i in ((0, 1) if k % 2 == 0 else (1, 0)):
+                inp, state = runs[i].calls[k]
+                tic, c0 = time.perf_counter(), time.thread_time()
+                cmd = runs[i].mca.step(inp, state)
+                wall[i, k] = time.perf_counter() - tic
+                cpu[i, k] = time.thread_time() - c0
+                poses[i, k] = cmd.pose
+    finally:
+        gc.enable()
+    t = np.asarray(sc.t[:n]) if hasattr(sc, "t") else np.arange(n) * runs[0].dt
+    f, w = np.asarray(sc.f)[:n], np.asarray(sc.omega)[:n]
+    active = np.flatnonzero(np.any(np.abs(f - f[0]) > 1e-9, axis=1)
+                            | np.any(np.abs(w - w[0]) > 1e-9, axis=1))
+    first = int(active[0]) if active.size else 2
+    sel = slice(max(first, 2), n)
+    ratio = float(np.median(wall[1, sel]) / np.median(wall[0, sel]))
+    # the same over each tenth of the samples: the spread of the ratio within the run
+    blocks = [float(np.median(b1) / np.median(b0)) for b0, b1 in
+              zip(np.array_split(wall[0, sel], 10), np.array_split(wall[1, sel], 10))]
+    return {"config": new, "versus": old, "scenario": scen, "samples": int(wall[0, sel].size),
+            "from_s": float(t[sel.start]) if t.size > sel.start else 0.0,
+            "old": timing_stats(wall[0, sel]), "new": timing_stats(wall[1, sel]),
+            "median_ratio": ratio, "block_ratios": blocks,
+            "cpu_median_ratio": float(np.median(cpu[1, sel]) / np.median(cpu[0, sel])),
+            "median_within_10_percent": ratio <= 1.10,
+            # the replay's commanded poses against the closed loop's (0: the same QPs)
+            "replay_max_pose_difference": float(max(
+                np.max(np.abs(poses[i] - np.asarray(runs[i].commands[:n]))) for i in (0, 1)))}
+
+
 def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "constant",
            pace: str = "") -> dict:
     """``realtime``: SCHED_FIFO and paced asleep; ``pace``: paced (``"sleep"``/``"spin"``) at
@@ -273,63 +371,19 @@ def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "co
 
 
 
-#: short back-to-back pairs per comparison (product_default, formulation_cost, rows_cost)
-PAIRS = 7
-
-
-def _pairs(old: str, new: str, n: int) -> list[tuple[dict, dict]]:
-    """``n`` ``(old, new)`` pairs of quick children (6 s of the slalom each, a few seconds of
-    wall time), run back to back in alternating order (old-new, new-old, ...): on a shared VM
-    the speed of the machine drifts over minutes, by +-25 % between identical full-length
-    runs, and the alternation cancels a drift that is slow against one pair."""
-    out = []
-    for i in range(n):
-        if i % 2:
-            b = _child(new, True)
-            a = _child(old, True)
-        else:
-            a = _child(old, True)
-            b = _child(new, True)
-        out.append((a, b))
-    return out
-
-
-def _versus(new: dict | None, old: dict, rounds: list[tuple[dict, dict]] = ()) -> dict | None:
-    """``new``'s total-step median and p99 over ``old``'s (None when either did not run).
-
-    ``rounds``: further ``(old, new)`` pairs measured back to back (:func:`_pairs`). On a
-    shared VM the load drifts between two child processes a minute apart, so the ratio
-    reported is the median of each pair's own ratio over these pairs (and the grid's two
-    full-length runs, which are minutes apart, only when fewer than three pairs ran)."""
-    if new is None or "total" not in new or "total" not in old:
-        return None
-    pairs = [(o, n) for o, n in rounds if "total" in o and "total" in n]
-    if len(pairs) < 3:   # the grid's two runs are minutes apart: only without enough pairs
-        pairs = [(old, new)] + pairs
-    ratios = [n["total"]["median_s"] / o["total"]["median_s"] for o, n in pairs]
-    ratio = float(np.median(ratios))
-    cpu = [n["total_cpu"]["median_s"] / o["total_cpu"]["median_s"] for o, n in pairs
-           if "total_cpu" in o and "total_cpu" in n]
-    cpu_ratio = float(np.median(cpu)) if cpu else None
-    return {"config": new["config"], "versus": old["config"], "total": new["total"],
-            "median_ratio": ratio, "median_ratios": ratios,
-            "p99_ratio": new["total"]["p99_s"] / old["total"]["p99_s"],
-            "median_within_10_percent": ratio <= 1.10,
-            "cpu_median_ratio": cpu_ratio, "cpu_median_ratios": cpu,
-            "cpu_median_within_10_percent": None if cpu_ratio is None else cpu_ratio <= 1.10}
+#: the step-time ratios the issue asks for, each ``(old, new)`` timed by :func:`_interleaved`:
+#: make("nmpc") against the uniform N = 50 it replaced as the default, the controller against
+#: the one of the issue's filing, and the rows alone at equal solver settings
+RATIOS = {"product_default": ("N50_Ts0.01", "make_default"),
+          "formulation_cost": ("N50_Ts0.01_issue_constraints", "N50_Ts0.01"),
+          "rows_cost": ("N50_Ts0.01_issue_rows", "N50_Ts0.01")}
 
 
 def run(out_path, quick: bool = False) -> dict:
     """Measure every configuration (a few with ``quick``); write and return the JSON dict."""
     timing = {name: _child(name, quick) for name in TIMING if not quick or name in QUICK}
-    # two more back-to-back pairs of the product default and the configuration it replaced
-    rounds = _pairs("N50_Ts0.01", "make_default", 1 if quick else PAIRS)
-    # and of the formulation against the one without the rate bounds (quick: one pair)
-    issue = "N50_Ts0.01_issue_constraints"
-    before = timing.get(issue) or _child(issue, quick)
-    bounds = _pairs(issue, "N50_Ts0.01", 0 if quick else PAIRS)
-    rows = "N50_Ts0.01_issue_rows"
-    rows_pairs = _pairs(rows, "N50_Ts0.01", 0 if quick else PAIRS)
+    ratios = {key: _child(f"{old},{new}", quick, prediction="interleave")
+              for key, (old, new) in RATIOS.items()}
     rt = _child("N50_Ts0.01", quick, realtime=True)
     paced = {w: _child("N50_Ts0.01", quick, pace=w) for w in ("sleep", "spin")}
     breakdown = [_child(name, quick, prediction="breakdown")
@@ -358,12 +412,8 @@ def run(out_path, quick: bool = False) -> dict:
         **{f"default_paced_{w}": {k: r.get(k) for k in ("feedback", "preparation", "total",
                                                         "priority", "paced", "loadavg_before")}
            for w, r in paced.items()},
-        # the median step of make("nmpc") over the one it replaced, measured in this run
-        "product_default": _versus(timing.get("make_default"), default, rounds),
-        "formulation_cost": _versus(default, before, bounds),
-        # the rows alone: the same solver settings on both sides
-        "rows_cost": _versus(default, timing.get(rows) or rows_pairs[0][0], rows_pairs)
-        if rows_pairs or rows in timing else None,
+        # new over old, timed in turns step by step in one process (_interleaved)
+        **ratios,
         "look_ahead_2s_best": None if best_ahead is None else
         {"config": best_ahead["config"], "total": best_ahead["total"],
          "feedback": best_ahead["feedback"]},
@@ -398,6 +448,9 @@ if __name__ == "__main__":
         if sys.argv[4] == "jitter":
             print(json.dumps({**jitter_floor(0.003, 800 if sys.argv[3] == "1" else 3000),
                               "priority": priority}))
+        elif sys.argv[4] == "interleave":
+            print(json.dumps({**_interleaved(*sys.argv[2].split(","), sys.argv[3] == "1"),
+                              "priority": priority}))
         elif sys.argv[4] == "breakdown":
             print(json.dumps({**_breakdown(sys.argv[2]), "priority": priority}))
         else:
@@ -418,12 +471,10 @@ if __name__ == "__main__":
                   f" ms  qp {r['qp_iterations_median']:.0f}  load {r['loadavg_before'][0]:.1f}"
                   f"  {r['prediction'][:5]} rmse sway {r['rmse']['sway']:.3f}")
         print("meets:", res["meets"])
-        pd = res["product_default"]
-        if pd:
-            print(f"make('nmpc') over {pd['versus']}: median ratio {pd['median_ratio']:.3f} "
-                  f"(pairs {', '.join(f'{r:.3f}' for r in pd['median_ratios'])})")
-        for key in ("formulation_cost", "rows_cost"):
-            fc = res[key]
-            if fc:
-                print(f"{key}: {fc['config']} over {fc['versus']}: median ratio "
-                      f"{fc['median_ratio']:.3f} (pairs {', '.join(f'{r:.3f}' for r in fc['median_ratios'])})")
+        for key in RATIOS:
+            r = res[key]
+            if "median_ratio" in r:
+                print(f"{key}: {r['config']} over {r['versus']}: median ratio {r['median_ratio']:.3f}"
+                      f" (tenths of the drive {', '.join(f'{b:.3f}' for b in r['block_ratios'])})")
+            else:
+                print(f"{key}: ERROR {r.get('error')}")

@@ -530,10 +530,11 @@ class NMPCConfig:
     @property
     def qp_cond_horizon(self) -> int:
         """The QP's horizon after partial condensing: ``solver.qp_cond_n``, or blocks of two
-        intervals (``N // 2``). Measured on the slalom (seven back-to-back pairs each, docs/
-        nmpc.md "What it costs"): at N = 50 blocks of two are 13 % faster than blocks of five
-        (``N // 5``, the rule until 2026-12-18) and 12 % faster than no condensing; at the
-        graded N = 41 of ``make("nmpc")`` 8 % and 11 %. HPIPM's Riccati recursion costs about
+        intervals (``N // 2``). Measured on the slalom (docs/nmpc.md "What it costs"): at
+        N = 50 blocks of two are 5.5 % faster than blocks of five (``N // 5``, the rule until
+        2026-12-18; both timed in turns in one process; 13 % in back-to-back processes) and
+        12 % faster than no condensing; at the graded N = 41 of ``make("nmpc")`` 8 % and 11 %
+        (back-to-back processes). HPIPM's Riccati recursion costs about
         ``(nx + nu_block)^3`` per block, and two intervals' inputs (2 x 8) are few against the
         ~28 states, while five (40) are not."""
         n = self.solver.qp_cond_n
