@@ -103,6 +103,7 @@ import numpy as np
 
 from ... import frames, vestibular
 from ...errors import ConfigError
+from ..washout.blocks import tilt_from_specific_force
 from .config import NMPCConfig
 from .weights import WeightLaw, calibrate
 
@@ -137,6 +138,10 @@ def rate_band(omega_ref, limit, excess: bool, ceiling: float | None, fmax=np.max
     if not excess:
         return lo, hi
     return fmax(omega_ref - limit, lo), fmin(omega_ref + limit, hi)
+
+
+#: largest sustained tilt (roll, pitch) [rad]: 30 deg, a sine of 0.5
+_SUSTAINED_TILT_MAX = np.pi / 6
 
 
 def _lag(z, f, a):
@@ -613,8 +618,9 @@ class NMPCModel:
         ``T``) starts at ``z0`` (2,) (``f[0]`` when None) and holds each node's force to the next,
         ``z_{k+1} = f_k + (z_k - f_k) exp(-(tau_{k+1} - tau_k) / T)`` on the node times
         ``offsets`` (M,) [s]. The tilt is the roll and pitch whose gravity gives ``z``'s
-        surge and sway (Z-Y-X angles: ``f_x = g sin(theta)``, ``f_y = -g sin(phi) cos(theta)``),
-        each sine clipped to +-0.5.
+        surge and sway (Z-Y-X angles: ``f_x = g sin(theta)``, ``f_y = -g sin(phi) cos(theta)``;
+        :func:`~motioncue.cueing.washout.blocks.tilt_from_specific_force`), each angle clipped
+        to +-30 deg (a sine of 0.5).
         """
         f = np.atleast_2d(np.asarray(f, dtype=float))
         z = np.empty((f.shape[0], 2))
@@ -624,8 +630,8 @@ class NMPCModel:
                        / self.config.weights.sustained_tilt_time)
             for k in range(f.shape[0] - 1):
                 z[k + 1] = _lag(z[k], f[k, :2], a[k])
-        theta = np.arcsin(np.clip(z[:, 0] / self.g, -0.5, 0.5))
-        phi = -np.arcsin(np.clip(z[:, 1] / (self.g * np.cos(theta)), -0.5, 0.5))
+        phi, theta = tilt_from_specific_force(z[:, 0], z[:, 1], g=self.g,
+                                              max_tilt=(_SUSTAINED_TILT_MAX,) * 2)
         return np.column_stack([phi, theta])
 
     def low_pass_step(self, z, f, h: float) -> np.ndarray:
