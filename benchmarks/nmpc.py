@@ -158,18 +158,25 @@ class _Paced:
 
 
 
+def _config(name: str):
+    """The ``NMPCConfig`` of :data:`CONFIGS` ``[name]``: its expression evaluated with the
+    names it may use."""
+    from motioncue.cueing import make  # noqa: F401
+    from motioncue.platform import StewartPlatform  # noqa: F401
+    from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, Integrator,  # noqa: F401
+                                       NMPCConfig, SolverOptions, graded_steps, uniform_steps)
+
+    return eval(CONFIGS[name][0])  # noqa: S307 - expressions of this file only
+
+
 def _measure(name: str, quick: bool, paced: str = "", prediction: str = "constant") -> dict:
     """Child process: build the controller, run the closed loop, return timings and tracking."""
     from motioncue import scenarios, simulate
-    from motioncue.cueing import make  # noqa: F401
-    from motioncue.platform import StewartPlatform  # noqa: F401
     from motioncue.reference import ReferenceConfig
-    from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, Integrator,  # noqa: F401
-                                       NMPCConfig, NonlinearMPC, SolverOptions, graded_steps,
-                                       uniform_steps)
+    from motioncue.cueing.nmpc import NonlinearMPC
 
     expr, scen = CONFIGS[name]
-    cfg = eval(expr)  # noqa: S307 - expressions of this file only
+    cfg = _config(name)
     tic = time.perf_counter()
     mca = NonlinearMPC(cfg)
     build_s = time.perf_counter() - tic
@@ -229,11 +236,9 @@ def _breakdown(name: str) -> dict:
     """Child process: where acados spends each phase (its own timers, medians over 4 s of the
     slalom). Reading the timers costs Python time, so this run is not one of the timed ones."""
     from motioncue import scenarios, simulate
-    from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, Integrator,  # noqa: F401
-                                       NMPCConfig, NonlinearMPC, SolverOptions, graded_steps,
-                                       uniform_steps)
+    from motioncue.cueing.nmpc import NonlinearMPC
 
-    mca = NonlinearMPC(eval(CONFIGS[name][0]))  # noqa: S307 - expressions of this file only
+    mca = NonlinearMPC(_config(name))
     s, rec = mca.solver._solver, {"feedback": [], "preparation": []}
     feedback, prepare = mca.solver.feedback, mca.solver.prepare
 
@@ -298,11 +303,7 @@ def _interleaved(old: str, new: str, quick: bool) -> dict:
     is common to both. The ratio is that of the medians over the samples after the drive has
     started (``active``: the slalom's first 2.5 s hold the vehicle still)."""
     from motioncue import scenarios, simulate
-    from motioncue.cueing import make  # noqa: F401
-    from motioncue.platform import StewartPlatform  # noqa: F401
-    from motioncue.cueing.nmpc import (AdaptiveWeights, Constraints, Integrator,  # noqa: F401
-                                       NMPCConfig, NonlinearMPC, SolverOptions, graded_steps,
-                                       uniform_steps)
+    from motioncue.cueing.nmpc import NonlinearMPC
 
     scen = CONFIGS[new][1]
     if CONFIGS[old][1] != scen:
@@ -311,8 +312,7 @@ def _interleaved(old: str, new: str, quick: bool) -> dict:
     duration = 6.0 if quick else None
     runs = []
     for name in (old, new):
-        mca = NonlinearMPC(eval(CONFIGS[name][0]))  # noqa: S307 - expressions of this file only
-        rec = _Recorder(mca)
+        rec = _Recorder(NonlinearMPC(_config(name)))
         simulate(sc, rec, duration=duration)
         runs.append(rec)
     n = min(len(r.calls) for r in runs)
@@ -334,7 +334,7 @@ def _interleaved(old: str, new: str, quick: bool) -> dict:
                 poses[i, k] = cmd.pose
     finally:
         gc.enable()
-    t = np.asarray(sc.t[:n]) if hasattr(sc, "t") else np.arange(n) * runs[0].dt
+    t = np.asarray(sc.t[:n])
     f, w = np.asarray(sc.f)[:n], np.asarray(sc.omega)[:n]
     active = np.flatnonzero(np.any(np.abs(f - f[0]) > 1e-9, axis=1)
                             | np.any(np.abs(w - w[0]) > 1e-9, axis=1))

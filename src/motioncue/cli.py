@@ -244,9 +244,9 @@ def _mca_options(args, mcas) -> dict[str, dict]:
             raise ConfigError("--mca-opt", key, "KEY or MCA.KEY with MCA one of " + ", ".join(mcas))
         if dot and prefix in per:
             targets = [prefix]
-        else:
-            name, head = key, prefix
-            takers = [m for m in mcas if (allowed_options(m) is None or head in allowed_options(m))]
+        else:   # a key of every MCA that takes it; a dotted key by its first part
+            name = key
+            takers = [m for m in mcas if (allowed_options(m) is None or prefix in allowed_options(m))]
             targets = takers if takers and len(mcas) > 1 else list(mcas)
         for m in targets:
             per[m][name] = value
