@@ -38,8 +38,10 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                    help="resample a recording onto --dt by linear interpolation (otherwise a recording "
                         "must be sampled at --dt, or uniformly)")
     p.add_argument("--mca-opt", action="append", default=[], metavar="[MCA.]KEY=VALUE",
-                   help="an option of the MCA's builder or config, e.g. horizon=100 (repeatable; "
-                        "numbers, true/false and none are parsed, anything else is a string)")
+                   help="an option of the MCA's builder or config, e.g. horizon=100, or with dots "
+                        "a field of a nested config, e.g. nmpc.constraints.perceived_yaw=none "
+                        "(repeatable; numbers, true/false and none are parsed, anything else is a "
+                        "string)")
     p.add_argument("--scenario-opt", action="append", default=[], metavar="KEY=VALUE",
                    help="a parameter of the built-in scenario, e.g. amplitude=2 (repeatable; see "
                         "`motioncue scenarios --json`)")
