@@ -299,3 +299,38 @@ def test_the_trend_prediction_is_accepted_live(tmp_path):
     path.write_text('[reference]\nprediction = "trend"\ntrend_time = 0.3\n')
     c = load_config(path)
     assert c.reference.prediction == "trend" and c.reference.trend_time == 0.3
+
+
+def test_mca_options_reach_nested_config_fields_as_dotted_keys_or_tables(tmp_path):
+    """A field of a nested config (the LMPC's weights here) is set either with a dotted key
+    or with a table under [mca_options]; the table is read as the dotted keys."""
+    dotted = tmp_path / "dotted.toml"
+    dotted.write_text('mca = "lmpc"\n[mca_options]\n"weights.terminal" = 2.5\nhorizon = 20\n')
+    table = tmp_path / "table.toml"
+    table.write_text('mca = "lmpc"\n[mca_options]\nhorizon = 20\n[mca_options.weights]\nterminal = 2.5\n')
+    assert load_config(dotted).mca_options == {"weights.terminal": 2.5, "horizon": 20}
+    assert load_config(table).mca_options == {"horizon": 20, "weights.terminal": 2.5}
+    # what was accepted builds: the field is set, the rest is make("lmpc")'s
+    from motioncue.cueing import make
+    from motioncue.server.pipeline import build_mca
+
+    cfg = load_config(table)
+    mca = build_mca(cfg, None)
+    assert mca.config.weights.terminal == pytest.approx(2.5, rel=1e-12)
+    assert mca.config.horizon_steps == 20
+    base = make("lmpc", dt=cfg.dt, horizon=20).config.weights
+    assert {k: v for k, v in vars(mca.config.weights).items() if k != "terminal"} == \
+        {k: v for k, v in vars(base).items() if k != "terminal"}
+
+
+@pytest.mark.parametrize("options, field", [
+    ({"weights.legz": 1.0}, "mca_options.weights.legz"),
+    ({"weights": {"legz": 1.0}}, "mca_options.weights.legz"),
+    ({"horizon.steps": 3}, "mca_options.horizon"),
+    ({"weightz.terminal": 1.0}, "mca_options.weightz.terminal"),
+])
+def test_a_bad_nested_mca_option_is_refused_at_load(options, field):
+    with pytest.raises(ConfigError) as exc:
+        ServerConfig.from_dict({"mca": "lmpc", "mca_options": options})
+    assert exc.value.field == field, exc.value
+    assert "\n" not in str(exc.value)

@@ -166,17 +166,63 @@ def allowed_options(name: str) -> tuple[str, ...] | None:
     return tuple(named + extra)
 
 
-def check_options(name: str, options: dict) -> None:
-    """Raise :class:`~motioncue.errors.ConfigError` for a keyword ``make(name, ...)`` does not know."""
+def check_options(name: str, options: dict, owner: str | None = None) -> None:
+    """Raise :class:`~motioncue.errors.ConfigError` for a keyword ``make(name, ...)`` does not
+    know, named ``owner.KEY`` (default ``name.KEY``); a dotted key must name a field of the
+    MCA's nested configs (:func:`check_nested_option`)."""
     from ..errors import ConfigError
 
+    owner = name if owner is None else owner
     allowed = allowed_options(name)
     if allowed is None:
         return
     for key, value in options.items():
         if key.partition(".")[0] not in allowed:
-            raise ConfigError(f"{name}.{key}", value, f"an option of MCA {name!r}: "
+            raise ConfigError(f"{owner}.{key}", value, f"an option of MCA {name!r}: "
                               + ("one of " + ", ".join(allowed) if allowed else "it takes none"))
+        if "." in key:
+            check_nested_option(name, key, value, owner)
+
+
+def _unwrap_optional(hint):
+    """``X`` of ``X | None`` (a nested config that may be off), else ``hint``."""
+    import typing
+
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    return args[0] if len(args) == 1 and type(None) in typing.get_args(hint) else hint
+
+
+def check_nested_option(name: str, key: str, value, owner: str | None = None) -> None:
+    """Refuse a dotted option ``key`` (``"constraints.perceived_yaw"``) unless each part names
+    a field of the nested config the part before it names, starting at the config class of
+    the built-in MCA ``name``. The value itself is checked when the MCA is built.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``owner.PATH`` up to the first part that is not a field, with the fields there.
+    """
+    import dataclasses
+    import importlib
+    import typing
+
+    from ..errors import ConfigError
+
+    if name not in _OVERRIDES:
+        return
+    owner = name if owner is None else owner
+    module, cls, _ = _OVERRIDES[name]
+    node = getattr(importlib.import_module(f"{__package__}.{module}"), cls)
+    parts = key.split(".")
+    for i, part in enumerate(parts):
+        where = f"{owner}." + ".".join(parts[:i + 1])
+        if not (isinstance(node, type) and dataclasses.is_dataclass(node)):
+            raise ConfigError(f"{owner}." + ".".join(parts[:i]), value,
+                              "a nested config with fields (it holds a single value)")
+        names = [f.name for f in dataclasses.fields(node)]
+        if part not in names:
+            raise ConfigError(where, value, f"a field of {node.__name__}: " + ", ".join(names))
+        node = _unwrap_optional(typing.get_type_hints(node)[part])
 
 
 def _builder(name: str):

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from .._validate import choice, finite_float, positive_float
-from ..cueing.registry import allowed_options, names
+from ..cueing.registry import allowed_options, check_nested_option, names
 from ..errors import ConfigError
 from ..reference import ReferenceConfig
 
@@ -580,11 +580,18 @@ class ServerConfig:
         if not isinstance(self.mca_options, dict):
             raise ConfigError("mca_options", self.mca_options, "a table of keyword options", source)
         allowed = mca_option_names(self.mca) if self.mca_options else frozenset()
-        for key in self.mca_options:
-            if allowed is not None and key not in allowed:
-                raise ConfigError(f"mca_options.{key}", self.mca_options[key],
+        if allowed is not None:   # a user's builder that takes any keyword gets its tables
+            _set(self, "mca_options", _dotted(self.mca_options))
+        for key, value in self.mca_options.items():
+            if allowed is not None and key.partition(".")[0] not in allowed:
+                raise ConfigError(f"mca_options.{key}", value,
                                   f"an option of the {self.mca!r} MCA: "
                                   + (", ".join(sorted(allowed)) if allowed else "none"), source)
+            if "." in key:
+                try:
+                    check_nested_option(self.mca, key, value, owner="mca_options")
+                except ConfigError as exc:
+                    raise ConfigError(exc.field, exc.value, exc.expected, source) from None
         if self.mca_scenario is not None and not isinstance(self.mca_scenario, str):
             raise ConfigError("mca_scenario", self.mca_scenario, "a built-in scenario name", source)
         if self.realtime_priority is not None and (
@@ -669,6 +676,20 @@ def _build_table(name: str, klass, value: Any, source: str | None):
 
 #: Set by the server, never an option.
 _NOT_OPTIONS = {"platform", "dt", "scenario", "reference", "overrides", "horizon_steps"}
+
+
+def _dotted(options: dict, prefix: str = "") -> dict:
+    """``options`` with each table (a nested config's fields, ``[mca_options.constraints]``)
+    replaced by its dotted keys (``"constraints.perceived_yaw"``), as ``cueing.make`` takes
+    them."""
+    out: dict = {}
+    for key, value in options.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_dotted(value, f"{name}."))
+        else:
+            out[name] = value
+    return out
 
 
 def mca_option_names(mca: str) -> frozenset | None:
