@@ -155,3 +155,32 @@ def test_tracking_indicators_carry_the_new_counts():
     d = out["surge"].to_dict()
     assert d["spurious"]["seconds"] == pytest.approx(0.11, abs=1e-12)
     assert d["ed_at_bound"] is False
+
+
+def test_nyquist_amplitude_of_an_alternation_is_its_amplitude():
+    k = np.arange(200)
+    x = np.column_stack([3.0 * (-1.0) ** k, np.full(200, 5.0), 0.01 * k])
+    amp = metrics.nyquist_amplitude(x)
+    # by hand: the alternation in full, nothing of a constant, half a sample's increase of a ramp
+    np.testing.assert_allclose(amp, [3.0, 0.0, 0.005], rtol=0, atol=1e-12)
+
+
+def test_nyquist_amplitude_counts_a_step_at_one_window_th():
+    x = np.r_[np.zeros(50), np.full(50, 8.0)]
+    assert metrics.nyquist_amplitude(x) == pytest.approx(8.0 / metrics.NYQUIST_WINDOW, abs=1e-12)
+    # a burst of alternation shorter than the window counts in proportion to its length
+    burst = np.zeros(100)
+    burst[40:44] = 2.0 * (-1.0) ** np.arange(4)
+    assert metrics.nyquist_amplitude(burst) == pytest.approx(2.0 * 4 / 8, abs=1e-12)
+    assert metrics.nyquist_amplitude(np.ones(3)) == 0.0
+
+
+def test_workspace_leg_chatter_is_the_nyquist_amplitude_of_the_leg_accelerations():
+    dt, k = 0.01, np.arange(301)
+    legs = np.full((301, 6), 1.6)
+    rates = np.zeros((301, 6))
+    # the rate of leg 2 zig-zags by 0.02 m/s per sample: its acceleration alternates +-2 m/s^2
+    rates[:, 2] = 0.01 * (-1.0) ** k
+    ws = metrics.workspace_indicators(legs, 1.3, 1.9, rates, dt)
+    assert ws["leg_chatter"] == pytest.approx(2.0, rel=1e-12)
+    assert "leg_chatter" not in metrics.workspace_indicators(legs, 1.3, 1.9)

@@ -360,7 +360,7 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
 def format_comparison(comparison: Comparison) -> str:
     """The comparison as an aligned text table: indicators, the RMSE as a ratio to the
     oracle's (when it ran), workspace use, and what each MCA was fitted to."""
-    from .tables import align_rows, format_number
+    from .tables import align_rows, format_number, workspace_line
 
     ind = comparison.indicators["mcas"]
     ratios = comparison.indicators.get("oracle_ratio", {})
@@ -383,13 +383,7 @@ def format_comparison(comparison: Comparison) -> str:
     out.append("units: RMSE in m/s^2 (surge, sway, heave) and deg/s (roll, pitch, yaw), as in the figures; "
                "'>thr' = samples where the reference is above the perception threshold; "
                "'>=' marks an ED on the bound of its search window")
-    for mca, values in ind.items():
-        ws, ct = values["workspace"], values["compute_time"]
-        events = ", ".join(f"{k} {v}" for k, v in sorted(values.get("events", {}).items()) if v) or "none"
-        out.append(f"{mca}: mean leg IQR {ws['iqr_mean'] * 1000:.1f} mm, closest to limits "
-                   f"{min(ws['margin_to_min'], ws['margin_to_max']) * 1000:.1f} mm, compute p99 "
-                   f"{format_number(ct['p99_s'] * 1000, 'delay')} ms (Ts {ct['sample_time_s'] * 1000:g} ms), "
-                   f"limit events: {events}")
+    out += [workspace_line(mca, values) for mca, values in ind.items()]
     out.append("")
     out.append(f"fit: {comparison.config.get('fit', 'none')}")
     for mca, text in comparison.config.get("fitted", {}).items():

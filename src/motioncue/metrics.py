@@ -51,6 +51,8 @@ __all__ = [
     "channel_indicators",
     "tracking_indicators",
     "workspace_indicators",
+    "nyquist_amplitude",
+    "NYQUIST_WINDOW",
 ]
 
 #: Half-width of the window that :func:`estimated_delay` searches [s]. The classical
@@ -243,10 +245,51 @@ def tracking_indicators(reference, perceived, dt: float, thresholds,
     }
 
 
-def workspace_indicators(legs, leg_min: float, leg_max: float) -> dict:
-    """IQR per leg and its mean [m], the range used, and the closest approach to each limit [m]."""
+#: Samples over which :func:`nyquist_amplitude` averages the demodulated signal: a step in
+#: the signal counts at most 1/8 of its height, an alternation that lasts 8 samples in full.
+NYQUIST_WINDOW = 8
+
+
+def nyquist_amplitude(x, window: int = NYQUIST_WINDOW) -> np.ndarray:
+    """Peak amplitude of the part of ``x`` that changes sign every sample, per column.
+
+    A controller that chatters at half the sample rate (a command that flips between two
+    values) is felt as a vibration, and a leg servo takes it as acceleration it may not have.
+    The signal is multiplied by ``(-1)^k`` (which moves the Nyquist band to zero frequency),
+    averaged over ``window`` consecutive samples and the largest magnitude is returned:
+    ``A`` for ``A * (-1)^k`` however long it lasts beyond the window, ``0`` for a constant,
+    at most ``a / window`` for a step of height ``a``.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,) or (n, k)
+    window : int
+
+    Returns
+    -------
+    ndarray, shape () or (k,)
+        Zero where ``x`` is shorter than the window.
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.shape[0]
+    if n < window:
+        return np.zeros(x.shape[1:])
+    sign = np.where(np.arange(n) % 2 == 0, 1.0, -1.0).reshape((n,) + (1,) * (x.ndim - 1))
+    c = np.cumsum(np.concatenate([np.zeros((1,) + x.shape[1:]), sign * x]), axis=0)
+    return np.max(np.abs(c[window:] - c[:-window]), axis=0) / window
+
+
+def workspace_indicators(legs, leg_min: float, leg_max: float, leg_rates=None,
+                         dt: float | None = None) -> dict:
+    """IQR per leg and its mean [m], the range used, the closest approach to each limit [m]
+    and, given the leg rates [m/s] and the sample time [s], ``leg_chatter``: the largest
+    :func:`nyquist_amplitude` of the legs' accelerations [m/s^2] (the rates' differences)."""
     legs = np.asarray(legs, dtype=float)
     q = iqr(legs, axis=0)
+    extra = {}
+    if leg_rates is not None and dt is not None:
+        accel = np.diff(np.asarray(leg_rates, dtype=float), axis=0) / dt
+        extra["leg_chatter"] = float(np.max(nyquist_amplitude(accel), initial=0.0))
     return {
         "iqr": q.tolist(),
         "iqr_mean": float(np.mean(q)),
@@ -254,4 +297,5 @@ def workspace_indicators(legs, leg_min: float, leg_max: float) -> dict:
         "max": legs.max(axis=0).tolist(),
         "margin_to_min": float(legs.min() - leg_min),
         "margin_to_max": float(leg_max - legs.max()),
+        **extra,
     }

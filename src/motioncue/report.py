@@ -109,7 +109,7 @@ def _fit_section(cfg: dict) -> str:
 
 def _workspace_table(indicators: dict[str, dict]) -> str:
     rows = ['<table data-group="workspace"><tr><th class="l">MCA</th><th>mean leg IQR [mm]</th>'
-            '<th>closest to a limit [mm]</th><th>compute median [ms]</th><th>compute p99 [ms]</th>'
+            '<th>closest to a limit [mm]</th><th>leg chatter [m/s^2]</th><th>compute median [ms]</th><th>compute p99 [ms]</th>'
             '<th>overruns</th><th class="l">limit events</th></tr>']
     for mca, ind in indicators.items():
         ws, ct = ind["workspace"], ind["compute_time"]
@@ -118,6 +118,7 @@ def _workspace_table(indicators: dict[str, dict]) -> str:
             f'<tr><td class="l">{html.escape(mca)}</td>'
             f'<td data-mca="{mca}" data-key="iqr_mean" data-value="{ws["iqr_mean"]!r}">{ws["iqr_mean"] * 1000:.1f}</td>'
             f'<td>{min(ws["margin_to_min"], ws["margin_to_max"]) * 1000:.1f}</td>'
+            f'<td data-mca="{mca}" data-key="leg_chatter">{ws.get("leg_chatter", float("nan")):.2f}</td>'
             f'<td>{ct["median_s"] * 1000:.3f}</td><td>{ct["p99_s"] * 1000:.3f}</td>'
             f'<td>{ct["overruns"]}</td><td class="l">{html.escape(events)}</td></tr>')
     rows.append("</table>")

@@ -129,7 +129,8 @@ class SimulationResult:
         ct = self.compute_time
         return {
             "tracking": {name: ind.to_dict() for name, ind in track.items()},
-            "workspace": metrics.workspace_indicators(self.series["legs"], leg_min, leg_max),
+            "workspace": metrics.workspace_indicators(self.series["legs"], leg_min, leg_max,
+                                                      self.series["leg_rates"], self.dt),
             "events": self.event_counts(),
             "compute_time": {
                 "median_s": float(np.median(ct)), "p99_s": float(np.percentile(ct, 99)),

@@ -95,6 +95,18 @@ def align_rows(header: list[str], rows: list[list[str]]) -> list[str]:
     return out
 
 
+def workspace_line(mca: str, ind: Mapping) -> str:
+    """One line on how ``mca`` used the platform: leg IQR, closest approach to a limit, leg
+    chatter, compute time and the emulator's limit events."""
+    ws, ct = ind["workspace"], ind["compute_time"]
+    events = ", ".join(f"{k} {v}" for k, v in sorted(ind.get("events", {}).items()) if v) or "none"
+    return (f"{mca}: mean leg IQR {ws['iqr_mean'] * 1000:.1f} mm, closest to limits "
+            f"{min(ws['margin_to_min'], ws['margin_to_max']) * 1000:.1f} mm, leg chatter "
+            f"{format_number(ws.get('leg_chatter'), 'delay')} m/s^2, compute p99 "
+            f"{format_number(ct['p99_s'] * 1000, 'delay')} ms (Ts {ct['sample_time_s'] * 1000:g} ms), "
+            f"limit events: {events}")
+
+
 def format_table(indicators_by_mca: Mapping[str, Mapping]) -> str:
     """The tracking indicators of several MCAs as an aligned text table, plus workspace use."""
     header = ["channel", "mca"] + [h for _, h, _ in COLUMNS]
@@ -102,10 +114,5 @@ def format_table(indicators_by_mca: Mapping[str, Mapping]) -> str:
     out.append("")
     out.append("units: RMSE in m/s^2 (surge, sway, heave) and deg/s (roll, pitch, yaw), as in the figures; "
                "'>thr' = samples where the reference is above the perception threshold")
-    for mca, ind in indicators_by_mca.items():
-        ws, ct = ind["workspace"], ind["compute_time"]
-        events = ", ".join(f"{k} {v}" for k, v in sorted(ind.get("events", {}).items()) if v) or "none"
-        out.append(f"{mca}: mean leg IQR {ws['iqr_mean'] * 1000:.1f} mm, closest to limits "
-                   f"{min(ws['margin_to_min'], ws['margin_to_max']) * 1000:.1f} mm, compute p99 "
-                   f"{ct['p99_s'] * 1000:.2f} ms (Ts {ct['sample_time_s'] * 1000:g} ms), limit events: {events}")
+    out += [workspace_line(mca, ind) for mca, ind in indicators_by_mca.items()]
     return "\n".join(out)
