@@ -213,6 +213,24 @@ def test_the_nmpc_solver_key_hashes_the_c_helper(monkeypatch):
     assert acados_solver._source_digest() != before
 
 
+def test_the_nmpc_solver_key_follows_the_code_not_its_docs(tmp_path):
+    from motioncue.cueing.nmpc import acados_solver
+
+    base = 'class C:\n    """Doc."""\n    x: float = 1.0\n    """What x is."""\n\n\ndef f(a):\n    return a + 1\n'
+    variants = {
+        "docs": base.replace("Doc.", "Other doc.").replace("What x is.", "x, in m") + "# a comment\n",
+        "value": base.replace("1.0", "2.0"),
+        "code": base.replace("a + 1", "a - 1"),
+    }
+    (tmp_path / "base.py").write_text(base)
+    ref = acados_solver._code_of(tmp_path / "base.py")
+    for name, text in variants.items():
+        (tmp_path / f"{name}.py").write_text(text)
+    assert acados_solver._code_of(tmp_path / "docs.py") == ref
+    assert acados_solver._code_of(tmp_path / "value.py") != ref
+    assert acados_solver._code_of(tmp_path / "code.py") != ref
+
+
 def test_a_registered_replacement_of_a_builtin_stays(monkeypatch):
     """register("classical") before the built-in builders load is not undone when they do."""
     import sys

@@ -34,6 +34,7 @@ generating or compiling (:attr:`AcadosRTISolver.compiled` tells which happened).
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import fcntl
 import hashlib
@@ -73,15 +74,29 @@ def solver_directory(key: str) -> Path:
     return _acados.cache_dir() / f"nmpc_{key}"
 
 
+def _code_of(path: Path) -> bytes:
+    """The syntax tree of the Python module ``path`` without its comments and string
+    statements (docstrings, the dataclass fields' attribute docs): what the code does."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list):
+            kept = [b for b in body if not (isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)
+                                            and isinstance(b.value.value, str))]
+            node.body = kept or [ast.Pass()]
+    return ast.dump(tree).encode()
+
+
 def _source_digest() -> str:
-    """Hash of the modules that generate the code, so a code change never reuses a stale build."""
+    """Hash of the modules that generate the code, so a code change never reuses a stale build
+    (and a change to their comments or docstrings alone does not force one)."""
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
     for name in ("model.py", "acados_solver.py", "weights.py", "config.py"):
-        h.update((here / name).read_bytes())
+        h.update(_code_of(here / name))
     for name in HELPER_FILES:
         h.update(helper_source(name).encode())
-    h.update(Path(frames.__file__).read_bytes())
+    h.update(_code_of(Path(frames.__file__)))
     return h.hexdigest()[:16]
 
 
