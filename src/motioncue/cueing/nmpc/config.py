@@ -362,7 +362,7 @@ class SolverOptions:
     feedback: FeedbackMode = "advanced_step"
     """``"qp"``: the feedback phase solves the prepared QP at the measured state (RTI,
     appendix D.4). ``"advanced_step"``: the preparation phase also solves that QP, at the
-    predicted state (plus the last measured-minus-predicted state) and the shifted preview;
+    predicted state (plus the low-passed measured-minus-predicted state) and the shifted preview;
     the feedback phase adds the QP's tangential predictor for the rest of the state's and the
     preview's change, one back-solve through HPIPM's last factorization (advanced-step
     NMPC: Zavala & Biegler, Automatica 45, 2009; advanced-step RTI: Nurkanovic et al., IEEE

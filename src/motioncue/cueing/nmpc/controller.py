@@ -15,9 +15,9 @@
    used the previous preview's, shifted by one sample), ``x0`` is embedded and the prepared QP is
    solved (acados ``rti_phase = 2``); its wall time is ``feedback_time``. With
    ``SolverOptions(feedback="advanced_step")`` (the default) that QP was already solved in
-   the preparation phase, at the predicted state plus this sample's measured-minus-predicted
-   state (the servo's lag or lead repeats from one sample to the next) and the shifted
-   preview; the feedback phase moves its solution along the QP's tangential predictor for
+   the preparation phase, at the predicted state plus the persistent part of the
+   measured-minus-predicted state (the servo's lag or lead repeats from one sample to the
+   next; a low-pass of it, :data:`OFFSET_GAIN`) and the shifted preview; the feedback phase moves its solution along the QP's tangential predictor for
    the remaining state difference and the preview's change (one HPIPM back-solve), clips the
    input to its bounds and the one-interval tilt-rate bound, and solves the QP at the
    measured state after all if the input would take a leg past half of the planned margin
@@ -50,6 +50,16 @@ from ...errors import ConfigError
 from ...protocol import CueingInput, PlatformCommand, PlatformState
 from .config import NMPCConfig
 from .model import NMPCModel
+
+#: Weight of the newest measured-minus-predicted state in the offset the advanced step adds to
+#: the predicted state (a one-pole low-pass, time constant -dt / ln(1 - 0.3) = 2.8 samples).
+#: Carried in full (1.0, as before), a mismatch that changes sign every sample came back on
+#: the wrong side: through the servo the loop held a limit cycle at half the sample rate, on a
+#: random drive (seed 94) a 50 Hz zig-zag of the commanded leg acceleration up to 9.7 m/s^2
+#: and two acceleration-limit events. At 0.3 the alternating part is carried with a gain of
+#: 0.3 / (2 - 0.3) = 0.18 and a constant one in full; on the nine scored drives the RMSE moved
+#: by at most 0.001 and the wrong rotational cue time by at most 0.1 s.
+OFFSET_GAIN = 0.3
 
 __all__ = ["NonlinearMPC"]
 
@@ -154,6 +164,7 @@ class NonlinearMPC:
         self._x_pred = x0.copy()
         self._x_adv = x0.copy()
         self._mismatch = np.zeros(m.nx)   # measured minus predicted state of the last step
+        self._offset = np.zeros(m.nx)     # its low-pass, added to the advanced step's state
         self._u_last = np.zeros(m.nu)
         self._X = np.tile(x0, (self.config.N + 1, 1))
         self._U = np.zeros((self.config.N, m.nu))
@@ -295,10 +306,16 @@ class NonlinearMPC:
         self._params[:, m.perceived_columns] = guess[:, 3:6]
         self.solver.set_reference(guess * self._track, self._params)
         if self._advanced_step:
-            # the measured-minus-predicted state of this sample is expected again in the next
-            # (the servo's lag or lead); the QP is solved there and the predictor covers the rest
-            x_adv = x_next if self._failed else x_next + self._mismatch
+            # the persistent part of the measured-minus-predicted state (the servo's lag or
+            # lead) is expected again in the next sample; the QP is solved there and the
+            # predictor covers the rest
+            if self._failed:
+                self._offset[:] = 0.0
+            else:
+                self._offset += OFFSET_GAIN * (self._mismatch - self._offset)
+            x_adv = x_next + self._offset
             if not np.all(np.isfinite(x_adv)):
+                self._offset[:] = 0.0
                 x_adv = x_next
             status, _ = self.solver.prepare_advanced(x_adv)
             self._advanced = (status, self.solver.qp_stats())
