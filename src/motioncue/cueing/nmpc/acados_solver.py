@@ -41,6 +41,7 @@ import hashlib
 import io
 import json
 import os
+import subprocess
 import time
 from ctypes import POINTER, c_double, c_int, c_void_p
 from importlib import resources
@@ -49,6 +50,8 @@ from pathlib import Path
 import numpy as np
 
 from ... import _acados, frames
+from ...errors import ConfigError, SolverUnavailableError
+from .config import SolverOptions
 from .model import NMPCModel
 
 __all__ = ["AcadosRTISolver", "solver_directory", "STATUS", "HELPER_FILES", "helper_source"]
@@ -169,8 +172,13 @@ class AcadosRTISolver:
                                                       build=False, generate=False, verbose=False)
                 else:
                     self._write_helper()
-                    self._solver = ac.AcadosOcpSolver(ocp, json_file=str(self.json_file),
-                                                      build=True, generate=True, verbose=False)
+                    try:
+                        self._solver = ac.AcadosOcpSolver(ocp, json_file=str(self.json_file),
+                                                          build=True, generate=True, verbose=False)
+                    except OSError:
+                        # the compiler failed (its output went nowhere) and the library is
+                        # missing: say why, naming the setting that decides it
+                        raise self._build_error() from None
             self.compiled = not cached
             self.build_time = 0.0 if cached else time.perf_counter() - tic
             if not cached:
@@ -183,6 +191,25 @@ class AcadosRTISolver:
             lock.close()
         self.library = lib
         self._bind()
+
+    def _build_error(self) -> Exception:
+        """The error of a build that left no library: the compiler's first error line (the
+        build is run once more with its output kept), as a :class:`ConfigError` of
+        ``solver.compile_flags`` when they are not the default, else as a
+        :class:`SolverUnavailableError`."""
+        try:
+            out = subprocess.run(["make", "ocp_shared_lib"], cwd=self.directory, capture_output=True,
+                                 text=True, timeout=600)
+            text = (out.stderr or "") + (out.stdout or "")
+        except (OSError, subprocess.SubprocessError) as exc:
+            text = str(exc)
+        lines = [ln.strip() for ln in text.splitlines() if "error" in ln.lower()]
+        why = lines[0] if lines else f"no library written; run make ocp_shared_lib in {self.directory}"
+        flags = self.model.config.solver.compile_flags
+        if flags != SolverOptions().compile_flags:
+            return ConfigError("solver.compile_flags", flags,
+                               f"flags the C compiler accepts (the solver's build failed: {why})")
+        return SolverUnavailableError(f"the NMPC solver's build in {self.directory} failed: {why}")
 
     # ------------------------------------------------------------------ description
     def _describe(self, ac):
