@@ -2,6 +2,9 @@
 
 import pytest
 
+from motioncue.cueing import make
+from motioncue.errors import ConfigError
+
 
 def test_nmpc_weight_presets():
     from motioncue.cueing.builders import (TUNED_PERCEIVED_RATE_WEIGHT, nmpc_adaptive,
@@ -65,3 +68,26 @@ def test_nmpc_feedback_option_reaches_the_solver_options(monkeypatch):
     assert [c.solver.feedback for c in built] == ["qp", "advanced_step"]
     with pytest.raises(ConfigError, match="solver.feedback"):
         make("nmpc", feedback="sensitivity")
+
+
+@pytest.mark.parametrize("mca, options, field", [
+    ("nmpc", {"horizon": 10**6}, "horizon"),
+    ("nmpc", {"horizon": 0}, "horizon"),
+    ("nmpc", {"time_steps": (0.01,) * 1001}, "time_steps"),
+    ("lmpc", {"horizon": 10**6}, "lmpc.horizon_steps"),
+])
+def test_a_horizon_no_real_time_mca_can_solve_is_refused_before_anything_is_built(mca, options, field):
+    """A careless 10**6 once took all 23 GB of the machine building the NMPC's problem."""
+    with pytest.raises(ConfigError) as exc:
+        make(mca, solver="ipopt", **options) if mca == "nmpc" else make(mca, **options)
+    assert exc.value.field == field, exc.value
+    assert "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("margin", [0.3, 0.5])
+def test_a_leg_margin_that_leaves_no_stroke_around_neutral_is_refused(margin):
+    """The DAVSI's legs run 1.297-1.937 m: a margin this wide puts the neutral legs outside
+    the planned range, which the soft leg rows would only pay for."""
+    with pytest.raises(ConfigError) as exc:
+        make("nmpc", solver="ipopt", **{"constraints.leg_margin": margin})
+    assert exc.value.field == "constraints.leg_margin" and "neutral" in exc.value.expected

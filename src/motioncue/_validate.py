@@ -39,13 +39,25 @@ def positive_float(field: str, value: Any, *, unit: str = "", allow_zero: bool =
     return out
 
 
-def positive_int(field: str, value: Any, *, minimum: int = 1, source: str | None = None) -> int:
-    """Return ``value`` as an int >= ``minimum`` or raise :class:`ConfigError`."""
+def positive_int(field: str, value: Any, *, minimum: int = 1, maximum: int | None = None,
+                 why: str = "", source: str | None = None) -> int:
+    """Return ``value`` as an int >= ``minimum`` (and <= ``maximum``, ``why`` saying what the
+    ceiling is for) or raise :class:`ConfigError`."""
+    want = f"an integer >= {minimum}" if maximum is None else \
+        f"an integer from {minimum} to {maximum}" + (f" ({why})" if why else "")
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ConfigError(field, value, f"an integer >= {minimum}", source)
-    if value < minimum:
-        raise ConfigError(field, value, f"an integer >= {minimum}", source)
+        raise ConfigError(field, value, want, source)
+    if value < minimum or (maximum is not None and value > maximum):
+        raise ConfigError(field, value, want, source)
     return int(value)
+
+
+#: Most shooting intervals an MPC's horizon may have: 10 s at 100 Hz. The step time grows
+#: with N (the NMPC: 24 ms at N = 200 on the test VM) and the problem's memory with it (a
+#: horizon of 10**6 took the test VM's 23 GB while the NMPC's problem was being built), so a
+#: larger one is a typing error, not a real-time controller.
+MAX_HORIZON_STEPS = 1000
+MAX_HORIZON_WHY = "the horizon's intervals: 10 s at 100 Hz; the step time and the memory grow with them"
 
 
 def choice(field: str, value: Any, allowed: Iterable[str], source: str | None = None) -> str:

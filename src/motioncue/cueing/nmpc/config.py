@@ -17,7 +17,8 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Literal
 
 from ..._acados import QPWarmStart, RiccatiAlgorithm
-from ..._validate import choice, finite_float, positive_float, positive_int
+from ..._validate import (MAX_HORIZON_STEPS, MAX_HORIZON_WHY, choice, finite_float, positive_float,
+                         positive_int)
 from ...errors import ConfigError
 
 __all__ = [
@@ -213,7 +214,8 @@ class Constraints:
     """
 
     leg_margin: float = 0.01
-    """Safety margin inside ``[leg_min, leg_max]`` for the planned legs [m]."""
+    """Safety margin inside ``[leg_min, leg_max]`` for the planned legs [m]; less than the
+    neutral legs' distance to either limit (checked with the platform)."""
     leg_velocity: bool = True
     """Also bound the leg speeds by the platform's ``leg_velocity_max`` (soft)."""
     leg_velocity_margin: float = 0.05
@@ -497,6 +499,9 @@ class NMPCConfig:
                               "a sequence of interval lengths [s]") from None
         if not steps:
             raise ConfigError("time_steps", self.time_steps, "at least one interval")
+        if len(steps) > MAX_HORIZON_STEPS:
+            raise ConfigError("time_steps", f"{len(steps)} intervals",
+                              f"at most {MAX_HORIZON_STEPS} ({MAX_HORIZON_WHY})")
         for s in steps:
             positive_float("time_steps", s, unit="s")
         if steps[0] < dt * (1 - 1e-9):

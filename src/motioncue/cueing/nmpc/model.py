@@ -360,6 +360,12 @@ class NMPCModel:
 
         # Path constraints: legs (eq. 41) unless they are states, leg speeds if asked.
         c = config.constraints
+        room = float(min(np.min(self.neutral_legs) - self.leg_min, self.leg_max - np.max(self.neutral_legs)))
+        if c.leg_margin >= room:
+            raise ConfigError("constraints.leg_margin", c.leg_margin,
+                              f"a margin < {room:g} m, so that the neutral legs lie inside the planned "
+                              f"range (legs {self.leg_min:g}-{self.leg_max:g} m, neutral "
+                              f"{np.min(self.neutral_legs):g}-{np.max(self.neutral_legs):g} m)")
         h, lh, uh = [], [], []
         if not with_legs:
             h.append(legs_expr)
