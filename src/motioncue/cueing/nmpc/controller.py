@@ -17,8 +17,8 @@
    ``SolverOptions(feedback="advanced_step")`` (the default) that QP was already solved in
    the preparation phase, at the predicted state plus the persistent part of the
    measured-minus-predicted state (the servo's lag or lead repeats from one sample to the
-   next; a low-pass of it, :data:`OFFSET_GAIN`) and the shifted preview; the feedback phase moves its solution along the QP's tangential predictor for
-   the remaining state difference and the preview's change (one HPIPM back-solve), clips the
+   next; a low-pass of it, :data:`OFFSET_GAIN`) and the shifted preview; the feedback phase
+   moves its solution along the QP's tangential predictor for the remaining state difference and the preview's change (one HPIPM back-solve), clips the
    input to its bounds and the one-interval tilt-rate bound, and solves the QP at the
    measured state after all if the input would take a leg past half of the planned margin
    of its stroke or speed at the next sample (``feedback_resolved``);
@@ -309,12 +309,9 @@ class NonlinearMPC:
             # the persistent part of the measured-minus-predicted state (the servo's lag or
             # lead) is expected again in the next sample; the QP is solved there and the
             # predictor covers the rest
-            if self._failed:
-                self._offset[:] = 0.0
-            else:
-                self._offset += OFFSET_GAIN * (self._mismatch - self._offset)
+            self._offset += OFFSET_GAIN * (self._mismatch - self._offset)
             x_adv = x_next + self._offset
-            if not np.all(np.isfinite(x_adv)):
+            if self._failed or not np.all(np.isfinite(x_adv)):
                 self._offset[:] = 0.0
                 x_adv = x_next
             status, _ = self.solver.prepare_advanced(x_adv)
