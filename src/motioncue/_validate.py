@@ -60,6 +60,13 @@ MAX_HORIZON_STEPS = 1000
 MAX_HORIZON_WHY = "the horizon's intervals: 10 s at 100 Hz; the step time and the memory grow with them"
 
 
+def horizon_steps(field: str, value: Any, *, minimum: int = 1, source: str | None = None) -> int:
+    """Return ``value`` as a number of horizon intervals, ``minimum`` to
+    :data:`MAX_HORIZON_STEPS`, or raise :class:`ConfigError`."""
+    return positive_int(field, value, minimum=minimum, maximum=MAX_HORIZON_STEPS,
+                        why=MAX_HORIZON_WHY, source=source)
+
+
 def choice(field: str, value: Any, allowed: Iterable[str], source: str | None = None) -> str:
     """Return ``value`` if it is one of ``allowed`` or raise :class:`ConfigError`."""
     allowed = tuple(allowed)

@@ -10,7 +10,7 @@ few named options that the CLI and the studies use. Anything finer is set throug
 
 from __future__ import annotations
 
-from .._validate import MAX_HORIZON_STEPS, MAX_HORIZON_WHY, positive_int
+from .._validate import horizon_steps
 from .registry import register
 
 #: Distance from the leg limits that tuned filters keep [m]: the emulator's servo follows the
@@ -166,7 +166,7 @@ def nmpc(platform, dt, scenario=None, reference=None, *, horizon: int | None = N
     if time_steps is not None:
         cfg = replace(cfg, time_steps=tuple(time_steps))
     elif horizon is not None:
-        horizon = positive_int("horizon", horizon, maximum=MAX_HORIZON_STEPS, why=MAX_HORIZON_WHY)
+        horizon = horizon_steps("horizon", horizon)
         cfg = replace(cfg, time_steps=uniform_steps(horizon, dt))
     if adaptive_weights is not None and not adaptive_weights:
         cfg = replace(cfg, adaptive=replace(cfg.adaptive, mode="constant"))

@@ -12,8 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from ..._validate import (MAX_HORIZON_STEPS, MAX_HORIZON_WHY, choice, finite_array, positive_float,
-                         positive_int)
+from ..._validate import choice, finite_array, horizon_steps, positive_float, positive_int
 from ...errors import ConfigError
 from .eyebox import (DEFAULT_ANGLE_LOWER, DEFAULT_ANGLE_UPPER, DEFAULT_MARGIN, DEFAULT_MAX_EXTENT,
                      DEFAULT_RATE_LIMITS, AttitudeBounds, EyeBox)
@@ -121,8 +120,7 @@ class LinearMPCConfig:
 
     def __post_init__(self):
         positive_float("lmpc.dt", self.dt, unit="s")
-        positive_int("lmpc.horizon_steps", self.horizon_steps, minimum=2, maximum=MAX_HORIZON_STEPS,
-                     why=MAX_HORIZON_WHY)
+        horizon_steps("lmpc.horizon_steps", self.horizon_steps, minimum=2)
         if not isinstance(self.weights, LinearMPCWeights):
             raise ConfigError("lmpc.weights", self.weights, "a LinearMPCWeights")
         choice("lmpc.vestibular", self.vestibular, ("telban", "reid", "ormsby"))
