@@ -18,6 +18,7 @@ from . import plots
 from ._json import dumps
 from .compare import COLUMNS, format_cell
 from .metrics import CHANNELS
+from .tables import events_text, format_number
 
 __all__ = ["write_report", "write_comparison"]
 
@@ -113,12 +114,12 @@ def _workspace_table(indicators: dict[str, dict]) -> str:
             '<th>overruns</th><th class="l">limit events</th></tr>']
     for mca, ind in indicators.items():
         ws, ct = ind["workspace"], ind["compute_time"]
-        events = ", ".join(f"{k} {v}" for k, v in sorted(ind.get("events", {}).items()) if v) or "none"
+        events = events_text(ind)
         rows.append(
             f'<tr><td class="l">{html.escape(mca)}</td>'
             f'<td data-mca="{mca}" data-key="iqr_mean" data-value="{ws["iqr_mean"]!r}">{ws["iqr_mean"] * 1000:.1f}</td>'
             f'<td>{min(ws["margin_to_min"], ws["margin_to_max"]) * 1000:.1f}</td>'
-            f'<td data-mca="{mca}" data-key="leg_chatter">{ws.get("leg_chatter", float("nan")):.2f}</td>'
+            f'<td data-mca="{mca}" data-key="leg_chatter">{format_number(ws.get("leg_chatter"), "delay")}</td>'
             f'<td>{ct["median_s"] * 1000:.3f}</td><td>{ct["p99_s"] * 1000:.3f}</td>'
             f'<td>{ct["overruns"]}</td><td class="l">{html.escape(events)}</td></tr>')
     rows.append("</table>")

@@ -95,16 +95,20 @@ def align_rows(header: list[str], rows: list[list[str]]) -> list[str]:
     return out
 
 
+def events_text(ind: Mapping) -> str:
+    """The emulator's limit events of one run's indicators, ``"kind count, ..."`` or ``"none"``."""
+    return ", ".join(f"{k} {v}" for k, v in sorted(ind.get("events", {}).items()) if v) or "none"
+
+
 def workspace_line(mca: str, ind: Mapping) -> str:
     """One line on how ``mca`` used the platform: leg IQR, closest approach to a limit, leg
     chatter, compute time and the emulator's limit events."""
     ws, ct = ind["workspace"], ind["compute_time"]
-    events = ", ".join(f"{k} {v}" for k, v in sorted(ind.get("events", {}).items()) if v) or "none"
     return (f"{mca}: mean leg IQR {ws['iqr_mean'] * 1000:.1f} mm, closest to limits "
             f"{min(ws['margin_to_min'], ws['margin_to_max']) * 1000:.1f} mm, leg chatter "
             f"{format_number(ws.get('leg_chatter'), 'delay')} m/s^2, compute p99 "
             f"{format_number(ct['p99_s'] * 1000, 'delay')} ms (Ts {ct['sample_time_s'] * 1000:g} ms), "
-            f"limit events: {events}")
+            f"limit events: {events_text(ind)}")
 
 
 def format_table(indicators_by_mca: Mapping[str, Mapping]) -> str:
