@@ -100,8 +100,8 @@ def test_rate_rows_map_each_axis_band_to_plus_minus_one(model):
     """The path constraint rows of Constraints.rotation_excess, .rotation_ceiling and
     .yaw_ceiling (one row per axis): the total Euler rate (rotational + tilt part) scaled so
     that +-1 are the ends of the axis' band: on roll and pitch the intersection of
-    omega_ref +- Table 1 and [min(-0.85 L, omega_ref), max(0.85 L, omega_ref)], on yaw the
-    latter alone."""
+    omega_ref +- Table 1 (asking for no more than L) and [min(-0.85 L, omega_ref), max(0.85 L,
+    omega_ref)], on yaw the latter alone."""
     from motioncue.vestibular import TILT_RATE_LIMITS
 
     X, _ = _random_state(model)
@@ -205,6 +205,9 @@ def test_rate_ceilings_are_checked(name, value):
     (True, None, (1.0, -2.0), (-2.0, -5.6), (4.0, 1.6)),
     (False, 0.85, (1.0, -4.0), (-2.55, -4.0), (2.55, 3.06)),
     (True, 0.85, (1.0, -4.0), (-2.0, -4.0), (2.55, -0.4)),
+    # a reference faster than 2 L may be followed, but is not asked for more than L
+    (True, None, (10.0, -10.0), (3.0, -13.6), (13.0, -3.6)),
+    (True, 0.85, (10.0, -10.0), (3.0, -10.0), (10.0, -3.6)),
     # beyond the ceiling only in the reference's direction (the yaw's band: no excess band)
     (False, 0.85, (5.0, -5.0), (-2.55, -5.0), (5.0, 3.06)),
 ])

@@ -64,7 +64,9 @@ the reference's rotation rate by the Table 1 limits::
     | beta_rot_dot + beta_tilt_dot - omega_ref |  <=  tilt_rate_limit      (roll, pitch)
 
 so whatever state produces it, the roll and pitch motion beyond what the vehicle's own
-rotation asks is as slow as Table 1 allows. The bound is soft (the L1/L2 slack penalties of
+rotation asks is as slow as Table 1 allows. The band never asks for more than the limit itself
+(:func:`rate_band`): a vehicle rotating faster than twice the limit (a rollover) may be
+followed, not must be. The bound is soft (the L1/L2 slack penalties of
 the leg constraints, an exact penalty), because the measured rate at the first node can
 exceed it by the servo's overshoot; the hard bound on ``beta_tilt_dot`` stays (eq. 40).
 
@@ -127,17 +129,22 @@ def rate_band(omega_ref, limit, excess: bool, ceiling: float | None, fmax=np.max
               fmin=np.minimum):
     """``(lo, hi)``: the platform's total Euler rate on an axis [rad/s] that ``Constraints``
     allow for the reference's rate ``omega_ref`` on it: ``omega_ref +- limit`` with ``excess``
-    (``.rotation_excess``); ``[min(-c limit, omega_ref), max(c limit, omega_ref)]`` with a
+    (``.rotation_excess``), widened so that it never demands more than ``limit`` (a rotation
+    faster than ``2 limit`` may be followed, not must be); ``[min(-c limit, omega_ref), max(c limit, omega_ref)]`` with a
     ``ceiling`` ``c`` (``.rotation_ceiling``, ``.yaw_ceiling``: beyond ``c limit`` only in the
     reference's direction and no faster than it); their intersection with both (never empty:
     ``omega_ref`` lies in both). With neither, the first band. Numpy by default; pass CasADi's
     ``fmax, fmin`` (and the limits as a ``DM``) for an expression of the parameters."""
+    # The excess band never asks for more than ``limit`` of rate: ``omega_ref +- limit`` alone
+    # made the platform chase a rollover (3 rad/s) into its end stops. Up to 2 ``limit`` (every
+    # built-in drive) it is ``omega_ref +- limit`` as before.
+    ex_lo, ex_hi = fmin(omega_ref - limit, limit), fmax(omega_ref + limit, -limit)
     if ceiling is None:
-        return omega_ref - limit, omega_ref + limit
+        return ex_lo, ex_hi
     lo, hi = fmin(-ceiling * limit, omega_ref), fmax(ceiling * limit, omega_ref)
     if not excess:
         return lo, hi
-    return fmax(omega_ref - limit, lo), fmin(omega_ref + limit, hi)
+    return fmax(ex_lo, lo), fmin(ex_hi, hi)
 
 
 #: largest sustained tilt (roll, pitch) [rad]: 30 deg, a sine of 0.5

@@ -1,0 +1,54 @@
+"""A vehicle rotation the platform cannot follow (``make("nmpc")`` as a user gets it).
+
+A car that rolls over in a game turns at 3 rad/s for a second (172 deg). The NMPC's rate band
+used to be ``omega_ref +- L`` around the scaled vehicle rate (``Constraints.rotation_excess``),
+so it asked the platform to roll at no less than 1.5 - 0.06 rad/s: the plan traded that soft row
+against the soft leg rows, planned a roll of 154-189 deg with legs 0.13 m past their limit, and
+the platform rolled at 76 deg/s into the end stop (10 end-stop, 62 speed-limit and 168
+acceleration-limit events of the emulator, 1711 samples on the fallback plan)."""
+
+import numpy as np
+import pytest
+
+from motioncue import simulate
+from motioncue.cueing import make
+from motioncue.platform import StewartPlatform
+from motioncue.scenarios.scenario import Scenario
+
+pytestmark = [pytest.mark.acados, pytest.mark.slow]
+
+DT = 0.01
+
+
+def _drive(name, duration, rate_axis, rate, start=2.0, length=1.0):
+    t = np.arange(int(round(duration / DT)) + 1) * DT
+    f = np.tile([0.0, 0.0, -9.81], (t.size, 1))
+    omega = np.zeros((t.size, 3))
+    omega[(t >= start) & (t < start + length), rate_axis] = rate
+    return Scenario(name, t, f, omega)
+
+
+@pytest.fixture(scope="module", params=[(0, 3.0), (1, -3.0)], ids=["roll", "pitch"])
+def run(request):
+    axis, rate = request.param
+    platform = StewartPlatform.preset("davsi")
+    mca = make("nmpc", platform=platform, dt=DT)
+    return simulate(_drive("rollover", 8.0, axis, rate), mca, platform), mca
+
+
+def test_a_rollover_keeps_the_legs_in_their_planned_range(run):
+    result, mca = run
+    margin = mca.config.constraints.leg_margin
+    lo, hi = result.leg_range
+    assert result.legs.min() >= lo + 0.5 * margin
+    assert result.legs.max() <= hi - 0.5 * margin
+    kinds = {e.kind for e in result.events}
+    assert not kinds & {"end_stop", "velocity_limit"}, result.events[:5]
+
+
+def test_a_rollover_is_washed_out_without_solver_failures(run):
+    result, mca = run
+    assert result.diagnostics["solver_failures"][-1] == 0
+    attitude = np.degrees(result.pose[:, 3:5])
+    # wherever the plan turned the platform, it is back near neutral 4 s after the rotation
+    assert np.abs(attitude[result.t >= 7.0]).max() < 1.0
