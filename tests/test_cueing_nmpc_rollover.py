@@ -1,11 +1,15 @@
-"""A vehicle rotation the platform cannot follow (``make("nmpc")`` as a user gets it).
+"""Vehicle motion the platform cannot follow (``make("nmpc")`` as a user gets it).
 
 A car that rolls over in a game turns at 3 rad/s for a second (172 deg). The NMPC's rate band
 used to be ``omega_ref +- L`` around the scaled vehicle rate (``Constraints.rotation_excess``),
 so it asked the platform to roll at no less than 1.5 - 0.06 rad/s: the plan traded that soft row
 against the soft leg rows, planned a roll of 154-189 deg with legs 0.13 m past their limit, and
 the platform rolled at 76 deg/s into the end stop (10 end-stop, 62 speed-limit and 168
-acceleration-limit events of the emulator, 1711 samples on the fallback plan)."""
+acceleration-limit events of the emulator, 1711 samples on the fallback plan).
+
+A car that spins (4 rad/s of yaw and 5 m/s^2 of braking from one sample to the next): the plan
+bounds the DOF accelerations, not the legs', and the first commands asked the legs for up to
+23 m/s^2 against the servo's 8.5 (25 acceleration-limit events at the onset and the end)."""
 
 import numpy as np
 import pytest
@@ -20,11 +24,13 @@ pytestmark = [pytest.mark.acados, pytest.mark.slow]
 DT = 0.01
 
 
-def _drive(name, duration, rate_axis, rate, start=2.0, length=1.0):
+def _drive(name, duration, rate_axis, rate, start=2.0, length=1.0, surge=0.0):
     t = np.arange(int(round(duration / DT)) + 1) * DT
     f = np.tile([0.0, 0.0, -9.81], (t.size, 1))
     omega = np.zeros((t.size, 3))
-    omega[(t >= start) & (t < start + length), rate_axis] = rate
+    on = (t >= start) & (t < start + length)
+    omega[on, rate_axis] = rate
+    f[on, 0] = surge
     return Scenario(name, t, f, omega)
 
 
@@ -52,3 +58,24 @@ def test_a_rollover_is_washed_out_without_solver_failures(run):
     attitude = np.degrees(result.pose[:, 3:5])
     # wherever the plan turned the platform, it is back near neutral 4 s after the rotation
     assert np.abs(attitude[result.t >= 7.0]).max() < 1.0
+
+
+@pytest.fixture(scope="module")
+def spin():
+    platform = StewartPlatform.preset("davsi")
+    mca = make("nmpc", platform=platform, dt=DT)
+    drive = _drive("spin", 16.0, 2, 4.0, length=12.0, surge=-5.0)
+    return simulate(drive, mca, platform), platform
+
+
+def test_a_spin_asks_no_leg_for_more_acceleration_than_the_servo_has(spin):
+    result, platform = spin
+    assert not result.events, result.events[:5]
+    from motioncue.cueing.nmpc.controller import LEG_ACCEL_SHARE
+
+    _, _, cmd = platform.leg_motion(result.cmd_pose, result.cmd_rate, result.cmd_accel)
+    a_max = platform.limits.leg_acceleration_max
+    assert np.abs(cmd).max() <= LEG_ACCEL_SHARE * a_max * (1 + 1e-9)
+    assert result.diagnostics["accel_limited"][-1] > 0     # the onset needed it
+    lo, hi = result.leg_range
+    assert lo < result.legs.min() and result.legs.max() < hi

@@ -60,12 +60,17 @@ from .model import NMPCModel
 #: 0.3 / (2 - 0.3) = 0.18 and a constant one in full; on the nine scored drives the RMSE moved
 #: by at most 0.001 and the wrong rotational cue time by at most 0.1 s.
 OFFSET_GAIN = 0.3
+#: Share of the servo's leg acceleration limit the command may ask for. The plan bounds the
+#: DOF accelerations, not the legs': at the onset of a violent step (a 4 rad/s spin with
+#: 5 m/s^2 of braking at once) the first commands asked the legs for up to 23 m/s^2 against
+#: the servo's 8.5, and the emulator measured acceleration-limit events for 0.08 s.
+LEG_ACCEL_SHARE = 0.75
 
 __all__ = ["NonlinearMPC"]
 
 _COUNTERS = ("solver_failures", "invalid_reference", "invalid_measurement", "fallback_plan",
              "fallback_neutral", "command_clamped", "qp_maxiter", "feedback_projected",
-             "feedback_resolved")
+             "feedback_resolved", "accel_limited")
 
 
 class NonlinearMPC:
@@ -139,6 +144,7 @@ class NonlinearMPC:
             g.leg_velocity_max - 0.5 * c.leg_velocity_margin if c.leg_velocity else None)
         self._shift_tables()
         self._leg_min, self._leg_max = self.model.leg_min, self.model.leg_max
+        self._leg_accel_cap = LEG_ACCEL_SHARE * g.leg_acceleration_max
         self.reset(None)
 
     # ------------------------------------------------------------------ setup
@@ -517,7 +523,25 @@ class NonlinearMPC:
             end = pose + 0.5 * rate * dt
             if not self._legs_ok(end):
                 return PlatformCommand.hold(pose if self._legs_ok(pose) else np.zeros(6))
-        return PlatformCommand(pose=pose, pose_rate=rate, pose_accel=accel)
+        return PlatformCommand(pose=pose, pose_rate=rate,
+                               pose_accel=self._within_leg_acceleration(pose, rate, accel))
+
+    def _within_leg_acceleration(self, pose, rate, accel) -> np.ndarray:
+        """``accel`` scaled towards zero until no leg is asked for more than
+        :data:`LEG_ACCEL_SHARE` of the servo's acceleration limit. The leg accelerations are
+        affine in the pose acceleration, ``a(s) = a0 + s (a1 - a0)`` for ``s accel``, so the
+        largest ``s`` in [0, 1] is read off leg by leg (0 when the velocity terms ``a0``
+        alone reach the cap)."""
+        cap = self._leg_accel_cap
+        a1 = self.platform.leg_motion(pose, rate, accel)[2]
+        if np.max(np.abs(a1)) <= cap:
+            return accel
+        self.counters["accel_limited"] += 1
+        a0 = self.platform.leg_motion(pose, rate, np.zeros(6))[2]
+        d = a1 - a0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(d > 0, (cap - a0) / d, np.where(d < 0, (-cap - a0) / d, np.inf))
+        return accel * float(np.clip(np.min(room), 0.0, 1.0))
 
     def _legs_ok(self, pose: np.ndarray) -> bool:
         if not np.all(np.isfinite(pose)):
