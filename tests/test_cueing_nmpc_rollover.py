@@ -79,3 +79,36 @@ def test_a_spin_asks_no_leg_for_more_acceleration_than_the_servo_has(spin):
     assert result.diagnostics["accel_limited"][-1] > 0     # the onset needed it
     lo, hi = result.leg_range
     assert lo < result.legs.min() and result.legs.max() < hi
+
+
+def test_the_leg_acceleration_check_against_the_exact_leg_motion():
+    """Random states, some far beyond any drive: the command's leg accelerations never exceed
+    the cap, and a command within it passes unchanged (the cheap bound in front of the exact
+    check never lets one through that the exact check would scale)."""
+    from motioncue.cueing.nmpc.controller import LEG_ACCEL_SHARE
+
+    platform = StewartPlatform.preset("davsi")
+    mca = make("nmpc", platform=platform, dt=DT)
+    cap = LEG_ACCEL_SHARE * platform.limits.leg_acceleration_max
+    rng = np.random.default_rng(7)
+    scaled = 0
+    for _ in range(3000):
+        pose = rng.normal(0.0, [0.05, 0.05, 0.03, 0.1, 0.1, 0.2])
+        rate = rng.normal(0.0, [0.3, 0.3, 0.2, 0.5, 0.5, 1.0])
+        accel = rng.normal(0.0, [4.0, 4.0, 3.0, 3.0, 3.0, 6.0])
+        out = mca._within_leg_acceleration(pose, rate, accel)
+        before = np.abs(platform.leg_motion(pose, rate, accel)[2]).max()
+        after = platform.leg_motion(pose, rate, out)[2]
+        zero = np.abs(platform.leg_motion(pose, rate, np.zeros(6))[2]).max()
+        if before <= cap:
+            np.testing.assert_array_equal(out, accel)
+        else:
+            scaled += 1
+            # scaled along the same direction, to the cap (or to zero when the rates alone
+            # reach it)
+            s = out @ accel / (accel @ accel)
+            np.testing.assert_allclose(out, s * accel, rtol=0, atol=1e-12)
+            assert 0.0 <= s < 1.0
+            if zero < cap:
+                np.testing.assert_allclose(np.abs(after).max(), cap, rtol=1e-9)
+    assert 300 < scaled < 2700          # both paths were exercised

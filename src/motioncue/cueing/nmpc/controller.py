@@ -145,6 +145,7 @@ class NonlinearMPC:
         self._shift_tables()
         self._leg_min, self._leg_max = self.model.leg_min, self.model.leg_max
         self._leg_accel_cap = LEG_ACCEL_SHARE * g.leg_acceleration_max
+        self._joint_radius = float(np.max(np.linalg.norm(g.platform_joints, axis=1)))
         self.reset(None)
 
     # ------------------------------------------------------------------ setup
@@ -533,6 +534,16 @@ class NonlinearMPC:
         largest ``s`` in [0, 1] is read off leg by leg (0 when the velocity terms ``a0``
         alone reach the cap)."""
         cap = self._leg_accel_cap
+        # A bound first (0.01 ms against 0.15 for the exact leg motion), with the platform
+        # joints within R of the platform's origin: the Euler axes are unit vectors, so
+        # |omega| <= |beta_dot|_1 and |alpha| <= |beta_ddot|_1 + |beta_dot|_1^2, and
+        # |l_ddot| <= |t_ddot| + R (|alpha| + |omega|^2) + (|t_dot| + R |omega|)^2 / l_min.
+        R, w = self._joint_radius, float(np.abs(rate[3:6]).sum())
+        bound = (float(np.linalg.norm(accel[0:3]))
+                 + R * (float(np.abs(accel[3:6]).sum()) + 2.0 * w * w)
+                 + (float(np.linalg.norm(rate[0:3])) + R * w) ** 2 / self._leg_min)
+        if bound <= cap:
+            return accel
         a1 = self.platform.leg_motion(pose, rate, accel)[2]
         if np.max(np.abs(a1)) <= cap:
             return accel
