@@ -399,6 +399,20 @@ def test_scenario_validation_names_field_and_row():
         Scenario("x", t, bad, omega)
     with pytest.raises(InputDataError, match=r"'omega'.*shape"):
         Scenario("x", t, f, omega[:, :2])
+    # a game's reset gives one-sample spikes of thousands of m/s^2: the classical washout drove
+    # the emulated legs into their end stops (13 events) and the NMPC failed for the rest of
+    # the drive on one of 1e5 m/s^2
+    spike = f.copy()
+    spike[4, 0] = 1e5
+    with pytest.raises(InputDataError, match=r"'f', row 4 exceeds 50 m/s\^2"):
+        Scenario("x", t, spike, omega)
+    spin = omega.copy()
+    spin[6, 2] = -10.5
+    with pytest.raises(InputDataError, match=r"'omega', row 6 exceeds 10 rad/s"):
+        Scenario("x", t, f, spin)
+    at_bound = f.copy()
+    at_bound[4, 0] = 50.0
+    Scenario("x", t, at_bound, omega)
     t2 = t.copy()
     t2[10] = t2[9]
     with pytest.raises(InputDataError, match=r"'t'.*row 10"):

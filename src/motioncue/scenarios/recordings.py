@@ -58,7 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, InputDataError
-from .scenario import Scenario
+from .scenario import MAX_ANGULAR_VELOCITY, MAX_SPECIFIC_FORCE, Scenario
 
 __all__ = ["REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "write_recording", "read_recording",
            "MIN_ROWS", "MAX_SPECIFIC_FORCE", "MAX_ANGULAR_VELOCITY", "UNIFORM_TOLERANCE", "Z_UP_LIMIT"]
@@ -70,10 +70,6 @@ REQUIRED_COLUMNS = ("time_s", "f_x_mps2", "f_y_mps2", "f_z_mps2",
 OPTIONAL_COLUMNS = ("roll_rad", "pitch_rad", "yaw_rad", "speed_mps", "x_m", "y_m")
 #: Fewest rows a recording may have.
 MIN_ROWS = 10
-#: Largest plausible specific-force component [m/s^2].
-MAX_SPECIFIC_FORCE = 50.0
-#: Largest plausible angular-velocity component [rad/s].
-MAX_ANGULAR_VELOCITY = 10.0
 #: Largest relative deviation of a time step from the median step [-].
 UNIFORM_TOLERANCE = 0.01
 #: Largest mean ``f_z_mps2`` of a z-down recording [m/s^2]: with z down gravity gives about -9.81

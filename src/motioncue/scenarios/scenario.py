@@ -17,7 +17,14 @@ import numpy as np
 
 from ..errors import ConfigError, InputDataError
 
-__all__ = ["Scenario", "UNIFORM_RTOL", "MAX_UPSAMPLING"]
+#: Largest plausible specific-force component [m/s^2] (5 g: beyond what a car's driver
+#: survives; a game's reset or teleport gives one-sample spikes of thousands).
+MAX_SPECIFIC_FORCE = 50.0
+#: Largest plausible angular-velocity component [rad/s].
+MAX_ANGULAR_VELOCITY = 10.0
+_PLAUSIBLE = {"f": (MAX_SPECIFIC_FORCE, "m/s^2"), "omega": (MAX_ANGULAR_VELOCITY, "rad/s")}
+
+__all__ = ["Scenario", "UNIFORM_RTOL", "MAX_UPSAMPLING", "MAX_SPECIFIC_FORCE", "MAX_ANGULAR_VELOCITY"]
 
 #: Relative tolerance on the time step for a grid to count as uniform [-].
 UNIFORM_RTOL = 1e-6
@@ -121,6 +128,11 @@ class Scenario:
             if not np.all(finite):
                 row = _first_bad_row(finite)
                 raise InputDataError(name, "is not finite", row=row, value=arr[row].tolist())
+            limit = _PLAUSIBLE.get(name)
+            if limit is not None and np.any(np.abs(arr) > limit[0]):
+                row = int(np.argmax(np.any(np.abs(arr) > limit[0], axis=1)))
+                raise InputDataError(name, f"exceeds {limit[0]:g} {limit[1]} in magnitude (a "
+                                     "glitch, or not SI units)", row=row, value=arr[row].tolist())
             object.__setattr__(self, name, _frozen(arr))
         try:
             json.dumps(self.parameters, allow_nan=False)
