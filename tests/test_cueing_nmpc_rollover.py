@@ -112,3 +112,23 @@ def test_the_leg_acceleration_check_against_the_exact_leg_motion():
             if zero < cap:
                 np.testing.assert_allclose(np.abs(after).max(), cap, rtol=1e-9)
     assert 300 < scaled < 2700          # both paths were exercised
+
+
+def test_a_spin_on_a_small_rig_stops_every_leg_inside_half_the_planned_margin():
+    """The 150 mm rig, a 2.5 rad/s spin with 6 m/s^2 sideways for 5 s, and the yaw ceiling off
+    (a user's option): the soft leg rows gave way to the perceived-yaw band, which asks the
+    platform not to stop yawing faster than the canals allow, and a leg reached its end stop.
+    The command now brakes wherever a leg could no longer stop inside half of the margin."""
+    platform = StewartPlatform.preset("home150")
+    mca = make("nmpc", platform=platform, dt=DT, **{"constraints.yaw_ceiling": None})
+    t = np.arange(int(round(12.0 / DT)) + 1) * DT
+    f = np.tile([0.0, 0.0, -9.81], (t.size, 1))
+    omega = np.zeros((t.size, 3))
+    on = (t >= 2.0) & (t < 7.0)
+    f[on, 1], omega[on, 2] = 6.0, 2.5
+    result = simulate(Scenario("spin", t, f, omega), mca, platform)
+    assert not result.events, result.events[:5]
+    lo, hi = result.leg_range
+    half = 0.5 * mca.config.constraints.leg_margin
+    assert result.legs.min() >= lo + half - 1e-4 and result.legs.max() <= hi - half + 1e-4
+    assert result.diagnostics["braked"][-1] > 0

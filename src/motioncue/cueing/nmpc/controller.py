@@ -70,7 +70,7 @@ __all__ = ["NonlinearMPC"]
 
 _COUNTERS = ("solver_failures", "invalid_reference", "invalid_measurement", "fallback_plan",
              "fallback_neutral", "command_clamped", "qp_maxiter", "feedback_projected",
-             "feedback_resolved", "accel_limited")
+             "feedback_resolved", "accel_limited", "braked")
 
 
 class NonlinearMPC:
@@ -515,17 +515,45 @@ class NonlinearMPC:
     def _command(self, x0: np.ndarray, u0: np.ndarray) -> PlatformCommand:
         m = self.model
         pose, rate = m.pose_of(x0)
-        accel = m.pose_accel_of(u0)
+        accel = self._within_leg_acceleration(pose, rate, m.pose_accel_of(u0))
         dt = self.dt
         end = pose + rate * dt + 0.5 * accel * dt * dt
-        if not self._legs_ok(end):
+        legs = self.platform.leg_lengths(end) if np.all(np.isfinite(end)) else None
+        if legs is None or not self._in_range(legs):
             self.counters["command_clamped"] += 1
             accel = -rate / dt      # stop within the interval
             end = pose + 0.5 * rate * dt
             if not self._legs_ok(end):
                 return PlatformCommand.hold(pose if self._legs_ok(pose) else np.zeros(6))
-        return PlatformCommand(pose=pose, pose_rate=rate,
-                               pose_accel=self._within_leg_acceleration(pose, rate, accel))
+        elif not self._can_stop(legs, end, rate + accel * dt):
+            self.counters["braked"] += 1
+            accel = self._within_leg_acceleration(pose, rate, self._braking(pose, rate))
+        return PlatformCommand(pose=pose, pose_rate=rate, pose_accel=accel)
+
+    def _can_stop(self, legs, end, rate_end) -> bool:
+        """Whether every leg, at the end of this sample's command (``legs`` at the pose
+        ``end``, moving with ``rate_end``), can still stop inside half of the planned margin
+        decelerating at :data:`LEG_ACCEL_SHARE` of the servo's limit, ``l + v |v| / (2 a)``.
+        The plan keeps the legs in range through soft rows, which another soft row (a
+        perceived-rotation band) can outweigh. A bound on the leg speeds, ``|t_dot| +
+        R |beta_dot|_1``, skips the exact check away from the limits."""
+        a = self._leg_accel_cap
+        lo, hi = self._predictor_caps[0:2]
+        room = float(min(np.min(legs) - lo, hi - np.max(legs)))
+        speed = (float(np.linalg.norm(rate_end[0:3]))
+                 + self._joint_radius * float(np.abs(rate_end[3:6]).sum()))
+        if room > speed * speed / (2.0 * a):
+            return True
+        v = self.platform.leg_motion(end, rate_end, np.zeros(6))[1]
+        stop = legs + v * np.abs(v) / (2.0 * a)
+        return bool(np.all(stop >= lo) and np.all(stop <= hi))
+
+    def _braking(self, pose, rate) -> np.ndarray:
+        """The pose acceleration that brings the whole pose rate to rest along its direction,
+        so that the fastest leg decelerates at :data:`LEG_ACCEL_SHARE` of the servo's limit."""
+        v = self.platform.leg_motion(pose, rate, np.zeros(6))[1]
+        T = max(self.dt, float(np.max(np.abs(v))) / self._leg_accel_cap)
+        return -rate / T
 
     def _within_leg_acceleration(self, pose, rate, accel) -> np.ndarray:
         """``accel`` scaled towards zero until no leg is asked for more than
@@ -555,9 +583,9 @@ class NonlinearMPC:
         return accel * float(np.clip(np.min(room), 0.0, 1.0))
 
     def _legs_ok(self, pose: np.ndarray) -> bool:
-        if not np.all(np.isfinite(pose)):
-            return False
-        legs = self.platform.leg_lengths(pose)
+        return bool(np.all(np.isfinite(pose))) and self._in_range(self.platform.leg_lengths(pose))
+
+    def _in_range(self, legs: np.ndarray) -> bool:
         return bool(np.all(legs >= self._leg_min) and np.all(legs <= self._leg_max))
 
     # ------------------------------------------------------------------ report
