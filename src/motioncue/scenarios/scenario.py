@@ -128,11 +128,13 @@ class Scenario:
             if not np.all(finite):
                 row = _first_bad_row(finite)
                 raise InputDataError(name, "is not finite", row=row, value=arr[row].tolist())
-            limit = _PLAUSIBLE.get(name)
-            if limit is not None and np.any(np.abs(arr) > limit[0]):
-                row = int(np.argmax(np.any(np.abs(arr) > limit[0], axis=1)))
-                raise InputDataError(name, f"exceeds {limit[0]:g} {limit[1]} in magnitude (a "
-                                     "glitch, or not SI units)", row=row, value=arr[row].tolist())
+            if name in _PLAUSIBLE:
+                limit, unit = _PLAUSIBLE[name]
+                over = np.any(np.abs(arr) > limit, axis=1)
+                if over.any():
+                    row = int(np.argmax(over))
+                    raise InputDataError(name, f"exceeds {limit:g} {unit} in magnitude (a glitch, "
+                                         "or not SI units)", row=row, value=arr[row].tolist())
             object.__setattr__(self, name, _frozen(arr))
         try:
             json.dumps(self.parameters, allow_nan=False)

@@ -535,13 +535,12 @@ class NonlinearMPC:
         ``end``, moving with ``rate_end``), can still stop inside half of the planned margin
         decelerating at :data:`LEG_ACCEL_SHARE` of the servo's limit, ``l + v |v| / (2 a)``.
         The plan keeps the legs in range through soft rows, which another soft row (a
-        perceived-rotation band) can outweigh. A bound on the leg speeds, ``|t_dot| +
-        R |beta_dot|_1``, skips the exact check away from the limits."""
+        perceived-rotation band) can outweigh. :meth:`_leg_speed_bound` skips the exact check
+        away from the limits."""
         a = self._leg_accel_cap
         lo, hi = self._predictor_caps[0:2]
         room = float(min(np.min(legs) - lo, hi - np.max(legs)))
-        speed = (float(np.linalg.norm(rate_end[0:3]))
-                 + self._joint_radius * float(np.abs(rate_end[3:6]).sum()))
+        speed = self._leg_speed_bound(rate_end)
         if room > speed * speed / (2.0 * a):
             return True
         v = self.platform.leg_motion(end, rate_end, np.zeros(6))[1]
@@ -562,14 +561,13 @@ class NonlinearMPC:
         largest ``s`` in [0, 1] is read off leg by leg (0 when the velocity terms ``a0``
         alone reach the cap)."""
         cap = self._leg_accel_cap
-        # A bound first (0.01 ms against 0.15 for the exact leg motion), with the platform
-        # joints within R of the platform's origin: the Euler axes are unit vectors, so
-        # |omega| <= |beta_dot|_1 and |alpha| <= |beta_ddot|_1 + |beta_dot|_1^2, and
+        # A bound first (0.01 ms against 0.15 for the exact leg motion), in the terms of
+        # _leg_speed_bound: |alpha| <= |beta_ddot|_1 + |beta_dot|_1^2, so
         # |l_ddot| <= |t_ddot| + R (|alpha| + |omega|^2) + (|t_dot| + R |omega|)^2 / l_min.
         R, w = self._joint_radius, float(np.abs(rate[3:6]).sum())
         bound = (float(np.linalg.norm(accel[0:3]))
                  + R * (float(np.abs(accel[3:6]).sum()) + 2.0 * w * w)
-                 + (float(np.linalg.norm(rate[0:3])) + R * w) ** 2 / self._leg_min)
+                 + self._leg_speed_bound(rate) ** 2 / self._leg_min)
         if bound <= cap:
             return accel
         a1 = self.platform.leg_motion(pose, rate, accel)[2]
@@ -581,6 +579,12 @@ class NonlinearMPC:
         with np.errstate(divide="ignore", invalid="ignore"):
             room = np.where(d > 0, (cap - a0) / d, np.where(d < 0, (-cap - a0) / d, np.inf))
         return accel * float(np.clip(np.min(room), 0.0, 1.0))
+
+    def _leg_speed_bound(self, rate) -> float:
+        """An upper bound on every leg's speed [m/s] at pose rate ``rate``: the platform
+        joints lie within ``R`` of the platform's origin and the Euler axes are unit vectors,
+        so ``|omega| <= |beta_dot|_1`` and ``|l_dot| <= |t_dot| + R |beta_dot|_1``."""
+        return float(np.linalg.norm(rate[0:3])) + self._joint_radius * float(np.abs(rate[3:6]).sum())
 
     def _legs_ok(self, pose: np.ndarray) -> bool:
         return bool(np.all(np.isfinite(pose))) and self._in_range(self.platform.leg_lengths(pose))
