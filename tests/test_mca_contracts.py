@@ -243,3 +243,18 @@ def test_a_registered_replacement_of_a_builtin_stays(monkeypatch):
     assert isinstance(cueing.make("classical"), _ToyMCA)
     registry._builder("lmpc")  # imports the built-in builders
     assert isinstance(cueing.make("classical"), _ToyMCA)
+
+
+def test_cached_solvers_are_keyed_by_the_acados_installation(monkeypatch):
+    """A generated solver links the libacados of the installation it was built against by
+    path. A cache entry built in another clone's .venv failed to load once that clone was
+    deleted (OSError: libacados.so: cannot open shared object file, in 33 LMPC and NMPC
+    tests of a fresh clone sharing ~/.cache/motioncue): the key must tell them apart."""
+    from motioncue import _acados
+
+    monkeypatch.setenv("ACADOS_SOURCE_DIR", "/one/.venv/site-packages/acados/install")
+    one = _acados.cache_key("lmpc", 1, {"a": 2})
+    assert _acados.cache_key("lmpc", 1, {"a": 2}) == one
+    monkeypatch.setenv("ACADOS_SOURCE_DIR", "/two/.venv/site-packages/acados/install")
+    assert _acados.cache_key("lmpc", 1, {"a": 2}) != one
+    assert _acados.cache_key("lmpc", 1, {"a": 3}) != _acados.cache_key("lmpc", 1, {"a": 2})

@@ -84,6 +84,14 @@ def config_hash(*parts: Any) -> str:
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
+def cache_key(*parts: Any) -> str:
+    """The :func:`config_hash` of ``parts`` and of the acados installation solvers are built
+    against (``ACADOS_SOURCE_DIR``, set by :func:`load`): a generated solver links that
+    installation's libacados by path, so one built in another environment (another clone's
+    ``.venv``) cannot be loaded once that environment is gone and must not be reused."""
+    return config_hash(os.environ.get("ACADOS_SOURCE_DIR", ""), *parts)
+
+
 class _IntOption(enum.IntEnum):
     """An integer option of acados/HPIPM with named values."""
 

@@ -89,7 +89,7 @@ class _AcadosQP:
                     qp_solver=config.acados_qp_solver)
         # bump the tag when _describe changes; the C hook's text is hashed as it is
         sources = {fname: io_source(fname) for fname in IO_FILES}
-        key = _acados.config_hash("lmpc-acados-3", nx, nu, ny, ng, nz, nc, self.n, opts,
+        key = _acados.cache_key("lmpc-acados-3", nx, nu, ny, ng, nz, nc, self.n, opts,
                                   *sources.values())
         name = f"lmpc_{key}"
         export = _acados.cache_dir() / name

@@ -27,8 +27,8 @@ Gauss-Newton Hessian the QP depends on the reference only through the gradient,
 before the feedback solve: the result is the QP that a preparation with the new preview
 would have produced (checked in the tests).
 
-Generated code is cached under :func:`motioncue._acados.cache_dir` by a hash of the config
-and the model; a second construction with the same configuration loads the library without
+Generated code is cached under :func:`motioncue._acados.cache_dir` by a hash of the config,
+the model and the acados installation it links (:func:`motioncue._acados.cache_key`); a second construction with the same configuration loads the library without
 generating or compiling (:attr:`AcadosRTISolver.compiled` tells which happened).
 """
 
@@ -148,7 +148,7 @@ class AcadosRTISolver:
         self.np_ = self.np_model + self._grid.shape[1]
         self.ny, self.ny_e = model.ny, model.ny_e
         self.n_ref = model.n_ref
-        self.key = _acados.config_hash(cfg.solver_key(), model.description(), _HELPER_VERSION,
+        self.key = _acados.cache_key(cfg.solver_key(), model.description(), _HELPER_VERSION,
                                        _source_digest(), casadi.__version__,
                                        getattr(ac, "__version__", "0.2"))
         self.name = f"mcnmpc_{self.key[:12]}"
