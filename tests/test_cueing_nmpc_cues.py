@@ -87,6 +87,23 @@ def test_sustained_surge_reaches_the_full_tilt(runs):
     assert pitch.max() >= 0.9 * math.asin(SCALE * 2.0 / G), np.rad2deg(pitch.max())
 
 
+@pytest.mark.parametrize("weights", ["default", "table2"])
+def test_a_straight_line_drive_gives_no_lateral_motion(runs, platform, weights):
+    """Mirror symmetry: the platform is symmetric about its x-z plane and the surge step has
+    no lateral input, so the plan has none either. The symmetric plan can be unstable: with
+    the LMPC's weights in the NMPC (perceived force 1, perceived rate 0.1 / 0.1 / 10, washout
+    2 / 0.5, a 0.5 s horizon) the platform rolled to -4.7 deg and moved 0.21 m sideways from
+    7.5 s on, a sway cue of 0.8 m/s^2 on a straight road."""
+    pose = np.array([0.1, 0.05, 0.02, 0.03, 0.04, 0.05])
+    mirrored = pose * [1, -1, 1, -1, 1, -1]
+    np.testing.assert_allclose(np.sort(platform.leg_lengths(pose)),
+                               np.sort(platform.leg_lengths(mirrored)), rtol=0, atol=1e-12)
+    res = runs[(weights, "surge_step")]
+    assert np.abs(res.pose[:, 1]).max() < 1e-6                     # y [m]
+    assert np.abs(res.pose[:, [3, 5]]).max() < 1e-6                # roll, yaw [rad]
+    assert np.abs(res.perceived[:, [1, 3, 5]]).max() < 1e-6
+
+
 def test_no_roll_lingers_after_a_sway_step(runs):
     res = runs[("default", "sway_step")]
     # asin(1.5 / 9.81) = 8.8 deg taken back at Table 1's 3 deg/s needs 2.9 s: 2 s more allowed
