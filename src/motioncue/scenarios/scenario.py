@@ -24,7 +24,8 @@ MAX_SPECIFIC_FORCE = 50.0
 MAX_ANGULAR_VELOCITY = 10.0
 _PLAUSIBLE = {"f": (MAX_SPECIFIC_FORCE, "m/s^2"), "omega": (MAX_ANGULAR_VELOCITY, "rad/s")}
 
-__all__ = ["Scenario", "UNIFORM_RTOL", "MAX_UPSAMPLING", "MAX_SPECIFIC_FORCE", "MAX_ANGULAR_VELOCITY"]
+__all__ = ["Scenario", "UNIFORM_RTOL", "MAX_UPSAMPLING", "MAX_SPECIFIC_FORCE",
+           "MAX_ANGULAR_VELOCITY"]
 
 #: Relative tolerance on the time step for a grid to count as uniform [-].
 UNIFORM_RTOL = 1e-6

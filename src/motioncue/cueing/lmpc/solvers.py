@@ -90,7 +90,7 @@ class _AcadosQP:
         # bump the tag when _describe changes; the C hook's text is hashed as it is
         sources = {fname: io_source(fname) for fname in IO_FILES}
         key = _acados.cache_key("lmpc-acados-3", nx, nu, ny, ng, nz, nc, self.n, opts,
-                                  *sources.values())
+                                *sources.values())
         name = f"lmpc_{key}"
         export = _acados.cache_dir() / name
         ocp = self._describe(at, name, nx, nu, ny, ng, nz, nc, self.n, config)

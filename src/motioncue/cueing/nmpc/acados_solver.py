@@ -28,8 +28,9 @@ before the feedback solve: the result is the QP that a preparation with the new 
 would have produced (checked in the tests).
 
 Generated code is cached under :func:`motioncue._acados.cache_dir` by a hash of the config,
-the model and the acados installation it links (:func:`motioncue._acados.cache_key`); a second construction with the same configuration loads the library without
-generating or compiling (:attr:`AcadosRTISolver.compiled` tells which happened).
+the model and the acados installation it links (:func:`motioncue._acados.cache_key`); a
+second construction with the same configuration loads the library without generating or
+compiling (:attr:`AcadosRTISolver.compiled` tells which happened).
 """
 
 from __future__ import annotations
@@ -149,8 +150,8 @@ class AcadosRTISolver:
         self.ny, self.ny_e = model.ny, model.ny_e
         self.n_ref = model.n_ref
         self.key = _acados.cache_key(cfg.solver_key(), model.description(), _HELPER_VERSION,
-                                       _source_digest(), casadi.__version__,
-                                       getattr(ac, "__version__", "0.2"))
+                                     _source_digest(), casadi.__version__,
+                                     getattr(ac, "__version__", "0.2"))
         self.name = f"mcnmpc_{self.key[:12]}"
         self.directory = solver_directory(self.key)
         self.json_file = self.directory / "acados_ocp.json"

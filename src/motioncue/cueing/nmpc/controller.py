@@ -584,7 +584,8 @@ class NonlinearMPC:
         """An upper bound on every leg's speed [m/s] at pose rate ``rate``: the platform
         joints lie within ``R`` of the platform's origin and the Euler axes are unit vectors,
         so ``|omega| <= |beta_dot|_1`` and ``|l_dot| <= |t_dot| + R |beta_dot|_1``."""
-        return float(np.linalg.norm(rate[0:3])) + self._joint_radius * float(np.abs(rate[3:6]).sum())
+        return (float(np.linalg.norm(rate[0:3]))
+                + self._joint_radius * float(np.abs(rate[3:6]).sum()))
 
     def _legs_ok(self, pose: np.ndarray) -> bool:
         return bool(np.all(np.isfinite(pose))) and self._in_range(self.platform.leg_lengths(pose))

@@ -130,11 +130,12 @@ def rate_band(omega_ref, limit, excess: bool, ceiling: float | None, fmax=np.max
     """``(lo, hi)``: the platform's total Euler rate on an axis [rad/s] that ``Constraints``
     allow for the reference's rate ``omega_ref`` on it: ``omega_ref +- limit`` with ``excess``
     (``.rotation_excess``), widened so that it never demands more than ``limit`` (a rotation
-    faster than ``2 limit`` may be followed, not must be); ``[min(-c limit, omega_ref), max(c limit, omega_ref)]`` with a
-    ``ceiling`` ``c`` (``.rotation_ceiling``, ``.yaw_ceiling``: beyond ``c limit`` only in the
-    reference's direction and no faster than it); their intersection with both (never empty:
-    ``omega_ref`` lies in both). With neither, the first band. Numpy by default; pass CasADi's
-    ``fmax, fmin`` (and the limits as a ``DM``) for an expression of the parameters."""
+    faster than ``2 limit`` may be followed, not must be); ``[min(-c limit, omega_ref),
+    max(c limit, omega_ref)]`` with a ``ceiling`` ``c`` (``.rotation_ceiling``,
+    ``.yaw_ceiling``: beyond ``c limit`` only in the reference's direction and no faster than
+    it); their intersection with both (never empty: ``omega_ref`` lies in both). With
+    neither, the first band. Numpy by default; pass CasADi's ``fmax, fmin`` (and the limits
+    as a ``DM``) for an expression of the parameters."""
     # The excess band never asks for more than ``limit`` of rate: ``omega_ref +- limit`` alone
     # made the platform chase a rollover (3 rad/s) into its end stops. Up to 2 ``limit`` (every
     # built-in drive) it is ``omega_ref +- limit`` as before.
