@@ -92,6 +92,12 @@ the limit the platform yaws only in the vehicle's direction and no faster than i
 the NMPC, which cannot follow a long turn, rotated the other way after the turn to reproduce
 the canals' after-effect in the reference, and then felt its own after-effect as a false cue.
 
+``Constraints.attitude_limit`` (off by default; measured best at 10 deg of roll and 6 deg of
+pitch) bounds the total roll
+and pitch themselves, ``|beta_rot + beta_tilt| / limit <= 1`` (soft, one row each): a tilt the
+rate limit cannot take back within about 2 s is a false cue when the force it was held for
+ends, and the constant prediction cannot see that end coming.
+
 Both bands are one row per axis (:func:`rate_band` gives their intersection ``[lo, hi]``),
 written as ``(2 rate - (hi + lo)) / (hi - lo)`` so that its bounds are constant (+-1, soft like
 the others): one row per axis for every band costs less in every QP than one per band.
@@ -399,6 +405,15 @@ class NMPCModel:
             lh += [-1.0] * k
             uh += [1.0] * k
             self.rotation_rows = slice(n0, n0 + k)
+        #: rows of ``h`` that bound the total roll and pitch (Constraints.attitude_limit)
+        self.attitude_rows = slice(0, 0)
+        if c.attitude_limit is not None:
+            n0 = len(lh)
+            # scaled to +-1 like the rate rows
+            h.append(beta[:2] / np.asarray(c.attitude_limit, dtype=float))
+            lh += [-1.0, -1.0]
+            uh += [1.0, 1.0]
+            self.attitude_rows = slice(n0, n0 + 2)
         #: perceived rotation axis (0 roll, 1 pitch, 2 yaw) -> its row of ``h``
         #: (Constraints.perceived_roll_pitch, .perceived_yaw)
         self.perceived_rows = {}
