@@ -37,11 +37,11 @@ QP-feedback configuration with acados' own timers: in the feedback phase the QP'
 condensing (``qp_xcond``) and the interior-point iterations (``qp_solver_call``); in the
 preparation phase the linearisation (``lin``).
 
-The ratios of two controllers (``product_default``, ``formulation_cost``, ``rows_cost``:
-:data:`RATIOS`) are not taken from two child processes, which a shared VM's drifting speed
-moves by +-20 % against each other: one child records both controllers' closed loops on the
-slalom and then replays the records, timing the two in turns sample by sample
-(:func:`_interleaved`).
+The ratios of two controllers (``product_default``, ``formulation_cost``, ``rows_cost``,
+``attitude_limit_cost``: :data:`RATIOS`) are not taken from two child processes, which a
+shared VM's drifting speed moves by +-20 % against each other: one child records both
+controllers' closed loops on the slalom and then replays the records, timing the two in turns
+sample by sample (:func:`_interleaved`).
 """
 
 from __future__ import annotations
@@ -101,6 +101,10 @@ CONFIGS = {
                                 "slalom"),
     "N50_Ts0.01_no_perceived_yaw": ("NMPCConfig(constraints=Constraints(perceived_yaw=None))",
                                     "slalom"),
+    # the optional bound on the total roll and pitch, timed against N50_Ts0.01:
+    # ``attitude_limit_cost``
+    "N50_Ts0.01_attitude_limit": ("NMPCConfig(constraints=Constraints(attitude_limit=("
+                                  "0.1745, 0.1047)))", "slalom"),
     "N50_Ts0.01_reduced_vestibular": ("NMPCConfig(vestibular_order='reduced')", "slalom"),
     "graded_2s_N41_forward_sens": ("NMPCConfig(time_steps=(0.01,) * 10 + (0.02,) * 15 + "
                                    "(0.1,) * 16, integrator=Integrator(max_step=0.025, "
@@ -373,10 +377,12 @@ def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "co
 
 #: the step-time ratios the issue asks for, each ``(old, new)`` timed by :func:`_interleaved`:
 #: make("nmpc") against the uniform N = 50 it replaced as the default, the controller against
-#: the one of the issue's filing, and the rows alone at equal solver settings
+#: the one of the issue's filing, the rows alone at equal solver settings, and the optional
+#: bound on the total roll and pitch
 RATIOS = {"product_default": ("N50_Ts0.01", "make_default"),
           "formulation_cost": ("N50_Ts0.01_issue_constraints", "N50_Ts0.01"),
-          "rows_cost": ("N50_Ts0.01_issue_rows", "N50_Ts0.01")}
+          "rows_cost": ("N50_Ts0.01_issue_rows", "N50_Ts0.01"),
+          "attitude_limit_cost": ("N50_Ts0.01", "N50_Ts0.01_attitude_limit")}
 
 
 def run(out_path, quick: bool = False) -> dict:
