@@ -257,8 +257,8 @@ class Constraints:
     attitude_limit: tuple[float, float] | None = None
     """Bound on the platform's total roll and pitch, ``|beta_rot + beta_tilt| <= limit``
     (roll, pitch) [rad] (soft, exact L1 penalty; None: off, the default; the measured choice
-    is ``(radians(10), radians(6))``, see below). With the constant prediction the
-    plan believes that today's force lasts and tilts for it as far as the legs allow (the
+    is ``(radians(10), radians(6))``, see below). With the constant prediction the plan
+    believes that today's force lasts and tilts for it as far as the legs allow (the
     built-in braking: 10.7 deg of pitch); when the force ends, the tilt can only be taken back
     at the Table 1 rate, and the driver feels it as a force the car does not have for as long
     as that takes. 6 deg of pitch is what the rate ceiling takes back in about 2 s (0.85 of

@@ -93,10 +93,9 @@ the NMPC, which cannot follow a long turn, rotated the other way after the turn 
 the canals' after-effect in the reference, and then felt its own after-effect as a false cue.
 
 ``Constraints.attitude_limit`` (off by default; measured best at 10 deg of roll and 6 deg of
-pitch) bounds the total roll
-and pitch themselves, ``|beta_rot + beta_tilt| / limit <= 1`` (soft, one row each): a tilt the
-rate limit cannot take back within about 2 s is a false cue when the force it was held for
-ends, and the constant prediction cannot see that end coming.
+pitch) bounds the total roll and pitch themselves, ``|beta_rot + beta_tilt| / limit <= 1``
+(soft, one row each): a tilt the rate limit cannot take back within about 2 s is a false cue
+when the force it was held for ends, and the constant prediction cannot see that end coming.
 
 Both bands are one row per axis (:func:`rate_band` gives their intersection ``[lo, hi]``),
 written as ``(2 rate - (hi + lo)) / (hi - lo)`` so that its bounds are constant (+-1, soft like
