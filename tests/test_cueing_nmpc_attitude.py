@@ -1,12 +1,12 @@
-"""The NMPC's optional bound on the total roll and pitch (``Constraints.attitude_limit``, off by
-default, measured best at 10 deg of roll and 6 deg of pitch): its rows in the model, its checks,
-the converged optimum (IPOPT) at the bound, and what it does for a driver on the built-in braking
-drive.
+"""The NMPC's bound on the total roll and pitch (``Constraints.attitude_limit``, default 10 deg of
+roll and 6 deg of pitch), kept by braking the total rate in the rate rows: the band in the model,
+the checks of the option, the converged optimum (IPOPT) at the bound, and what it does for a
+driver on the built-in braking drive.
 
 With the constant prediction the plan believes that today's force lasts. On the braking (a
--5.7 m/s^2 stop, -2.9 m/s^2 after the scaling) the default, which has no bound, pitches 10.7
-deg nose down; when the stop ends, taking that back at Table 1's rate takes about 3.5 s, which
-the driver feels as a deceleration the car no longer has.
+-5.7 m/s^2 stop, -2.9 m/s^2 after the scaling) the NMPC without the bound pitched 10.7 deg nose
+down; when the stop ended, taking that back at Table 1's rate took about 3.5 s, which the driver
+felt as a deceleration the car no longer had.
 """
 
 import math
@@ -22,7 +22,6 @@ from motioncue.errors import ConfigError
 from motioncue.platform import StewartPlatform
 
 ROLL, PITCH = math.radians(10.0), math.radians(6.0)
-BOUND = {"constraints.attitude_limit": (ROLL, PITCH)}
 
 
 @pytest.fixture(scope="module")
@@ -30,27 +29,54 @@ def platform():
     return StewartPlatform.preset("davsi")
 
 
-def test_the_bound_is_two_rows_on_the_total_roll_and_pitch(platform):
-    """Two soft rows of ``h``, ``beta_rot + beta_tilt`` (roll, pitch) over the limits
-    (10, 6) deg, within +-1 (scaled like the rate rows); None (the default) has none."""
-    m = NMPCModel(NMPCConfig(constraints=Constraints(attitude_limit=(ROLL, PITCH))), platform)
-    plain = NMPCModel(NMPCConfig(), platform)
-    assert plain.config.constraints.attitude_limit is None
-    assert m.nh == plain.nh + 2 and plain.attitude_rows.stop == plain.attitude_rows.start
-    rows = np.arange(m.nh)[m.attitude_rows]
-    np.testing.assert_array_equal(m.lh[rows], [-1.0, -1.0])
-    np.testing.assert_array_equal(m.uh[rows], [1.0, 1.0])
-    assert set(rows.tolist()) <= set(m.soft_h.tolist())
-    # the rows are the total attitude, however it is split into tilt and rotation
+def test_the_band_brakes_the_rate_towards_the_limit(platform):
+    """At rest at 0 the band is the rate band (+-0.85 x Table 1); towards a limit the rate is
+    at most 2/s times the distance left; past a limit the attitude is taken back, at no more
+    than the band's own rate. Hand-derived at the default limits (10, 6) deg, no vehicle
+    rotation: ceiling 0.85 x (3.0, 3.6) = (2.55, 3.06) deg/s, floor half of it."""
+    from motioncue.cueing.nmpc.model import ATTITUDE_BRAKE
+
+    m = NMPCModel(NMPCConfig(), platform)
+    assert m.config.constraints.attitude_limit == pytest.approx((ROLL, PITCH), rel=1e-12)
+    assert ATTITUDE_BRAKE == 2.0
+    lo, hi = m.rate_bounds(np.zeros(3))
+    ceil = np.deg2rad([2.55, 3.06])
+    np.testing.assert_allclose(hi[:2], ceil, rtol=1e-12)
+
+    def band(roll, pitch):
+        a, b = m.attitude_brake(lo, hi, np.deg2rad([roll, pitch]))
+        np.testing.assert_array_equal([a[2], b[2]], [lo[2], hi[2]])    # yaw untouched
+        return np.rad2deg(a[:2]), np.rad2deg(b[:2])
+
+    a, b = band(0.0, 0.0)
+    np.testing.assert_allclose(a, -np.rad2deg(ceil), rtol=1e-12)
+    np.testing.assert_allclose(b, np.rad2deg(ceil), rtol=1e-12)
+    # 1 deg before the pitch limit: at most 2/s x 1 deg = 2 deg/s towards it, all of it back
+    a, b = band(0.0, 5.0)
+    np.testing.assert_allclose([a[1], b[1]], [-3.06, 2.0], rtol=1e-12)
+    a, b = band(-9.5, 0.0)
+    np.testing.assert_allclose([a[0], b[0]], [-1.0, 2.55], rtol=1e-12)
+    # past the limit by 0.5 deg: back at 1 deg/s at least; by 3 deg: back within the floor
+    a, b = band(0.0, 6.5)
+    np.testing.assert_allclose([a[1], b[1]], [-3.06, -1.0], rtol=1e-12)
+    a, b = band(0.0, 9.0)
+    np.testing.assert_allclose([a[1], b[1]], [-3.06, -1.53], rtol=1e-12)
+    # the CasADi rows are the same band: (2 rate - (hi + lo)) / (hi - lo)
     rng = np.random.default_rng(7)
     p = m.stage_weights()
+    rows = np.arange(m.nh)[m.rotation_rows][:2]
     for _ in range(10):
-        rot, tilt = rng.uniform(-0.2, 0.2, 3), rng.uniform(-0.15, 0.15, 2)
-        x = m.state_from_pose(np.r_[0.0, 0.0, 0.0, rot + np.r_[tilt, 0.0]], np.zeros(6),
-                              tilt=tilt)
+        tilt, rot = rng.uniform(-0.15, 0.15, 2), rng.uniform(-0.1, 0.1, 3)
+        rate = rng.uniform(-0.06, 0.06, 3)
+        beta = rot + np.r_[tilt, 0.0]
+        x = m.state_from_pose(np.r_[0.0, 0.0, 0.0, beta], np.r_[0.0, 0.0, 0.0, rate], tilt=tilt)
+        a, b = m.attitude_brake(lo, hi, beta[:2])
+        total = m.pose_of(x)[1][3:5]
         h = np.asarray(m.f_h(x, p)).ravel()
-        np.testing.assert_allclose(h[rows], (rot + np.r_[tilt, 0.0])[:2] / [ROLL, PITCH],
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(h[rows], (2 * total - (b[:2] + a[:2])) / (b[:2] - a[:2]),
+                                   rtol=1e-9, atol=1e-9)
+    plain = NMPCModel(NMPCConfig(constraints=Constraints(attitude_limit=None)), platform)
+    assert plain.nh == m.nh                                  # no rows of its own
 
 
 @pytest.mark.parametrize("value", [0.0, -0.1, (0.1, 0.0), (0.1, 2.0), float("nan"), "x",
@@ -61,6 +87,12 @@ def test_a_bad_attitude_limit_names_the_field(value):
     assert err.value.field == "constraints.attitude_limit"
 
 
+def test_the_bound_needs_the_rate_rows_it_brakes():
+    with pytest.raises(ConfigError, match="constraints.attitude_limit: got"):
+        Constraints(rotation_excess=False, rotation_ceiling=None)
+    Constraints(rotation_excess=False, rotation_ceiling=None, attitude_limit=None)
+
+
 def test_one_number_bounds_both_axes():
     assert Constraints(attitude_limit=0.1).attitude_limit == (0.1, 0.1)
 
@@ -68,8 +100,7 @@ def test_one_number_bounds_both_axes():
 def test_the_converged_optimum_stops_at_the_pitch_bound(platform):
     """IPOPT on the same description: a sustained-tilt weight asks for asin(2 / g) = 11.8 deg
     of pitch (a 2 m/s^2 surge force held from the start, 8 s); the optimum stops at the 6 deg bound
-    (an exact L1 penalty: the weight's pull at the bound is below the penalty), and without
-    the bound it goes far beyond."""
+    (the brake leaves no rate towards it there), and without the bound it goes far beyond."""
     from motioncue.cueing.oracle import OracleConfig, solve_oracle
 
     dt, n = 0.01, 801
@@ -92,7 +123,7 @@ def test_the_converged_optimum_stops_at_the_pitch_bound(platform):
 @pytest.fixture(scope="module")
 def braking(platform):
     sc = scenarios.get("braking")
-    variants = (("bounded", BOUND), ("default", {}))
+    variants = (("bounded", {}), ("unbounded", {"constraints.attitude_limit": None}))
     return {name: simulate(sc, make("nmpc", platform=platform, dt=0.01, **opts), platform)
             for name, opts in variants}
 
@@ -105,12 +136,12 @@ def _rmse(res, channel):
 @pytest.mark.acados
 def test_braking_pitches_no_further_than_can_be_taken_back(braking):
     """The emulator-measured pitch stays within the bound (the servo's lag adds 2 %), the
-    default's plan goes past it, and the bound buys a better surge cue and less wrong pitch:
+    plan without it goes past it, and the bound buys a better surge cue and less wrong pitch:
     measured 1.389 / 0.67 against 1.424 / 0.36 (surge RMSE / CC)."""
     from motioncue.tune.objective import wrong_cue_seconds
     from motioncue.vestibular import THRESHOLDS
 
-    bounded, unbounded = braking["bounded"], braking["default"]
+    bounded, unbounded = braking["bounded"], braking["unbounded"]
     assert np.abs(bounded.pose[:, 4]).max() <= 1.02 * PITCH, np.rad2deg(bounded.pose[:, 4])
     assert np.abs(unbounded.pose[:, 4]).max() > 1.5 * PITCH
     assert _rmse(bounded, 0) < _rmse(unbounded, 0), (_rmse(bounded, 0), _rmse(unbounded, 0))

@@ -123,8 +123,12 @@ def test_rate_rows_map_each_axis_band_to_plus_minus_one(model):
             x = x.copy()
             x[ix.legs] = np.asarray(model.f_legs(x)).ravel()
         total = x[ix.beta_rot_dot] + model.tilt_map @ x[ix.beta_tilt_dot]   # eq. 31, by hand
+        # the band at this attitude (Constraints.attitude_limit's brake, its own test in
+        # test_cueing_nmpc_attitude.py)
+        beta = (x[ix.beta_rot] + model.tilt_map @ x[ix.beta_tilt])[:2]
+        a, b = model.attitude_brake(lo, hi, beta)
         h = np.asarray(model.f_h(x, p)).ravel()
-        np.testing.assert_allclose(h[rows], (2 * total - (hi + lo)) / (hi - lo), rtol=1e-12,
+        np.testing.assert_allclose(h[rows], (2 * total - (b + a)) / (b - a), rtol=1e-12,
                                    atol=1e-12)
     np.testing.assert_allclose(model.rate_bounds(omega_ref), (lo, hi), rtol=1e-12, atol=0)
     np.testing.assert_allclose(model.uh[rows], 1.0, rtol=0, atol=0)
@@ -138,10 +142,11 @@ def test_rate_rows_follow_the_options(platform):
     m = NMPCModel(NMPCConfig(constraints=Constraints(yaw_ceiling=None)), platform)
     assert m.rate_axes == [0, 1] and m.rotation_rows.stop - m.rotation_rows.start == 2
     m = NMPCModel(NMPCConfig(constraints=Constraints(rotation_excess=False, rotation_ceiling=None,
-                                                     yaw_ceiling=None)), platform)
-    assert m.rate_axes == [] and m.rotation_rows.stop == m.rotation_rows.start
-    m = NMPCModel(NMPCConfig(constraints=Constraints(rotation_excess=False, rotation_ceiling=None)),
+                                                     yaw_ceiling=None, attitude_limit=None)),
                   platform)
+    assert m.rate_axes == [] and m.rotation_rows.stop == m.rotation_rows.start
+    m = NMPCModel(NMPCConfig(constraints=Constraints(rotation_excess=False, rotation_ceiling=None,
+                                                     attitude_limit=None)), platform)
     assert m.rate_axes == [2]
     np.testing.assert_allclose(m.rate_bounds(np.deg2rad([9.0, 9.0, -1.0])),
                                (np.deg2rad([-2.21]), np.deg2rad([2.21])), rtol=1e-12, atol=0)

@@ -254,18 +254,18 @@ class Constraints:
     None: off, the default). It removes nearly every wrong roll and pitch cue (the lap: 24 s
     to 0.01 s) for 1-3 % more surge and sway RMSE (docs/nmpc.md, "The perceived-rotation
     bands")."""
-    attitude_limit: tuple[float, float] | None = None
+    attitude_limit: tuple[float, float] | None = (math.radians(10.0), math.radians(6.0))
     """Bound on the platform's total roll and pitch, ``|beta_rot + beta_tilt| <= limit``
-    (roll, pitch) [rad] (soft, exact L1 penalty; None: off, the default; the measured choice
-    is ``(radians(10), radians(6))``, see below). With the constant prediction the plan
-    believes that today's force lasts and tilts for it as far as the legs allow (the
-    built-in braking: 10.7 deg of pitch); when the force ends, the tilt can only be taken back
-    at the Table 1 rate, and the driver feels it as a force the car does not have for as long
-    as that takes. 6 deg of pitch is what the rate ceiling takes back in about 2 s (0.85 of
+    (roll, pitch) [rad] (None: off), kept by braking the total rate in the rate rows of
+    :attr:`rotation_excess` / :attr:`rotation_ceiling` (soft like them; one of them must be
+    on): towards the limit the rate is at most ``2/s (limit - |beta|)``. With the constant
+    prediction the plan believes that today's force lasts and tilts for it as far as the legs
+    allow (the built-in braking: 10.7 deg of pitch); when the force ends, the tilt can only be
+    taken back at the Table 1 rate, and the driver feels it as a force the car does not have
+    for as long as that takes. 6 deg of pitch is what the rate ceiling takes back in about 2 s (0.85 of
     3.6 deg/s) and the linear MPC's attitude bound; 10 deg of roll was the best measured
-    compromise between the lap and drives with long corners. Off by default: on a rollover
-    (3 rad/s of vehicle pitch) its rows make a QP of HPIPM's ``SPEED`` mode fail at the onset
-    (docs/nmpc.md, "A bound on the attitude")."""
+    compromise between the lap and drives with long corners (docs/nmpc.md, "A bound on the
+    attitude")."""
     accel: tuple[float, float, float] | None = None
     """Bounds on |a_p| (surge, sway, heave) [m/s^2]; None: Table 3 (7.1, 7.1, 10)."""
     angular_accel: tuple[float, float, float] | None = None
@@ -303,6 +303,10 @@ class Constraints:
                 raise ConfigError("constraints.attitude_limit", self.attitude_limit,
                                   "a roll and a pitch bound below pi/2 [rad], or None")
             _set(self, "attitude_limit", limit)
+            if not self.rotation_excess and self.rotation_ceiling is None:
+                raise ConfigError("constraints.attitude_limit", self.attitude_limit,
+                                  "None when constraints.rotation_excess is False and "
+                                  "constraints.rotation_ceiling is None (it brakes their rows)")
         for name, unit in (("tilt_rate", "rad/s"), ("accel", "m/s^2"),
                            ("angular_accel", "rad/s^2")):
             if getattr(self, name) is not None:

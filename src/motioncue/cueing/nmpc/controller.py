@@ -63,8 +63,10 @@ OFFSET_GAIN = 0.3
 #: Share of the servo's leg acceleration limit the command may ask for. The plan bounds the
 #: DOF accelerations, not the legs': at the onset of a violent step (a 4 rad/s spin with
 #: 5 m/s^2 of braking at once) the first commands asked the legs for up to 23 m/s^2 against
-#: the servo's 8.5, and the emulator measured acceleration-limit events for 0.08 s.
-LEG_ACCEL_SHARE = 0.75
+#: the servo's 8.5, and the emulator measured acceleration-limit events for 0.08 s. The servo
+#: overshoots a capped command: at 0.75 (6.38 m/s^2) it passed 8.5 on that spin in two of four
+#: variants of the problem (8.62-8.69); at 0.7 in none tried.
+LEG_ACCEL_SHARE = 0.7
 
 __all__ = ["NonlinearMPC"]
 

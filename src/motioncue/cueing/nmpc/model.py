@@ -92,10 +92,12 @@ the limit the platform yaws only in the vehicle's direction and no faster than i
 the NMPC, which cannot follow a long turn, rotated the other way after the turn to reproduce
 the canals' after-effect in the reference, and then felt its own after-effect as a false cue.
 
-``Constraints.attitude_limit`` (off by default; measured best at 10 deg of roll and 6 deg of
-pitch) bounds the total roll and pitch themselves, ``|beta_rot + beta_tilt| / limit <= 1``
-(soft, one row each): a tilt the rate limit cannot take back within about 2 s is a false cue
-when the force it was held for ends, and the constant prediction cannot see that end coming.
+``Constraints.attitude_limit`` ``L`` (default 10 deg of roll, 6 deg of pitch) bounds the total
+roll and pitch ``beta`` themselves through the same rows: towards the limit the total rate is
+at most ``k (L - |beta|)`` (:meth:`NMPCModel.attitude_brake`), so the attitude slows down
+smoothly and comes to rest at ``L``. A tilt the rate limit cannot take back within about 2 s
+is a false cue when the force it was held for ends, and the constant prediction cannot see
+that end coming.
 
 Both bands are one row per axis (:func:`rate_band` gives their intersection ``[lo, hi]``),
 written as ``(2 rate - (hi + lo)) / (hi - lo)`` so that its bounds are constant (+-1, soft like
@@ -152,6 +154,15 @@ def rate_band(omega_ref, limit, excess: bool, ceiling: float | None, fmax=np.max
         return lo, hi
     return fmax(ex_lo, lo), fmin(ex_hi, hi)
 
+
+#: Gain of the attitude bound's brake [1/s] (``Constraints.attitude_limit``): the total roll or
+#: pitch rate towards its limit is at most this times the distance left, so the attitude
+#: comes to rest at the limit with a 0.5 s time constant; from the ceiling's 3.06 deg/s of
+#: pitch the brake starts 1.5 deg before the limit. (Two extra rows ``|beta| <= L`` made
+#: HPIPM fail at the onset of a rollover, docs/nmpc.md.)
+ATTITUDE_BRAKE = 2.0
+#: Narrowest the braked roll/pitch band gets, as a fraction of the ceiling's rate [-].
+ATTITUDE_BAND_FLOOR = 0.5
 
 #: largest sustained tilt (roll, pitch) [rad]: 30 deg, a sine of 0.5
 _SUSTAINED_TILT_MAX = np.pi / 6
@@ -398,21 +409,14 @@ class NMPCModel:
             n0, k = len(lh), len(self.rate_axes)
             lo, hi = self.rate_bounds(ca.vertcat(*[p[i] for i in self.rotation_columns]),
                                       casadi=True)
+            if c.attitude_limit is not None:
+                lo, hi = self.attitude_brake(lo, hi, beta[:2], casadi=True)
             # one row per axis for both bands, scaled to their intersection so the bounds are
             # constant: -1 at its lower end, +1 at its upper end
             h.append((2 * dbeta[self.rate_axes] - (hi + lo)) / (hi - lo))
             lh += [-1.0] * k
             uh += [1.0] * k
             self.rotation_rows = slice(n0, n0 + k)
-        #: rows of ``h`` that bound the total roll and pitch (Constraints.attitude_limit)
-        self.attitude_rows = slice(0, 0)
-        if c.attitude_limit is not None:
-            n0 = len(lh)
-            # scaled to +-1 like the rate rows
-            h.append(beta[:2] / np.asarray(c.attitude_limit, dtype=float))
-            lh += [-1.0, -1.0]
-            uh += [1.0, 1.0]
-            self.attitude_rows = slice(n0, n0 + 2)
         #: perceived rotation axis (0 roll, 1 pitch, 2 yaw) -> its row of ``h``
         #: (Constraints.perceived_roll_pitch, .perceived_yaw)
         self.perceived_rows = {}
@@ -610,6 +614,32 @@ class NMPCModel:
             a, b = rate_band(omega_ref[2:3], lim[2:3], False, c.yaw_ceiling, *fns)
             lo.append(a), hi.append(b)
         return cat(lo), cat(hi)
+
+    def attitude_brake(self, lo, hi, beta, casadi: bool = False):
+        """``(lo, hi)`` of :meth:`rate_bounds` with the roll and pitch rows narrowed by
+        ``Constraints.attitude_limit`` ``L`` at the total roll and pitch ``beta`` (2,) [rad]:
+        towards a limit the total rate is at most ``k (L - |beta|)``, ``k =``
+        :data:`ATTITUDE_BRAKE` (so the attitude comes to rest at ``L``, slowing down smoothly
+        on the way), ``hi = min(hi, max(k (L - beta), lo + w))``, ``lo = max(lo, min(-k (L +
+        beta), hi - w))``, ``w`` being :data:`ATTITUDE_BAND_FLOOR` of the ceiling's rate. The
+        band stays at least ``w`` wide and inside the rate band itself, so an attitude already
+        past its limit is taken back no faster than the band allows and the row stays well
+        scaled. ``casadi``: ``lo``, ``hi`` and ``beta`` are expressions."""
+        fmax, fmin, arr = np.maximum, np.minimum, np.asarray
+        if casadi:
+            import casadi as ca
+
+            fmax, fmin, arr = ca.fmax, ca.fmin, ca.DM
+        c = self.config.constraints
+        rest_lo, rest_hi = lo[2:], hi[2:]
+        limit = arr(np.asarray(c.attitude_limit, dtype=float))
+        floor = arr(ATTITUDE_BAND_FLOOR * (c.rotation_ceiling or 1.0) * self.rate_limits[:2])
+        lo, hi = lo[0:2], hi[0:2]
+        hi_rp = fmin(hi, fmax(ATTITUDE_BRAKE * (limit - beta), lo + floor))
+        lo_rp = fmax(lo, fmin(-ATTITUDE_BRAKE * (limit + beta), hi - floor))
+        if casadi:
+            return ca.vertcat(lo_rp, rest_lo), ca.vertcat(hi_rp, rest_hi)
+        return np.concatenate([lo_rp, rest_lo]), np.concatenate([hi_rp, rest_hi])
 
     @property
     def perceived_axes(self) -> list[int]:
