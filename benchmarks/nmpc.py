@@ -63,7 +63,7 @@ TARGETS = {"n50_ts001_total_p99_s": 0.005, "n50_ts001_feedback_p99_s": 0.002,
            "look_ahead_2s_total_p99_s": 0.010}
 
 _ISSUE_ROWS = ("Constraints(rotation_excess=False, rotation_ceiling=None, yaw_ceiling=None, "
-               "perceived_yaw=None)")
+               "perceived_yaw=None, attitude_limit=None)")
 # name -> (config expression evaluated in the child, scenario)
 _FINE = "Integrator(max_step=0.025)"   # ERK2 stays stable: 0.025 s * 62.5 rad/s = 1.56 < 2
 CONFIGS = {
@@ -89,8 +89,9 @@ CONFIGS = {
     "N50_Ts0.01_yaw_tilt": ("NMPCConfig(tilt_axes='roll_pitch_yaw')", "slalom"),
     # the controller when issue 13 was filed: no bound on the total roll/pitch/yaw rate
     # (Constraints.rotation_excess, .rotation_ceiling, .yaw_ceiling) nor on the perceived yaw
-    # (.perceived_yaw), and the QP condensed to N // 5 = 10 blocks (the rule until
-    # 2026-12-18), timed against N50_Ts0.01 in the same run: ``formulation_cost``
+    # (.perceived_yaw) nor on the total roll and pitch (.attitude_limit), and the QP condensed
+    # to N // 5 = 10 blocks (the rule until 2026-12-18), timed against N50_Ts0.01 in the same
+    # run: ``formulation_cost``
     "N50_Ts0.01_issue_constraints": (f"NMPCConfig(constraints={_ISSUE_ROWS}, "
                                      "solver=SolverOptions(qp_cond_n=10))", "slalom"),
     # the same rows with today's condensing, timed against N50_Ts0.01: ``rows_cost``, what
@@ -101,10 +102,10 @@ CONFIGS = {
                                 "slalom"),
     "N50_Ts0.01_no_perceived_yaw": ("NMPCConfig(constraints=Constraints(perceived_yaw=None))",
                                     "slalom"),
-    # the optional bound on the total roll and pitch, timed against N50_Ts0.01:
-    # ``attitude_limit_cost``
-    "N50_Ts0.01_attitude_limit": ("NMPCConfig(constraints=Constraints(attitude_limit=("
-                                  "0.1745, 0.1047)))", "slalom"),
+    # without the bound on the total roll and pitch (its brake in the rate rows), timed
+    # against N50_Ts0.01: ``attitude_limit_cost``
+    "N50_Ts0.01_no_attitude_limit": ("NMPCConfig(constraints=Constraints(attitude_limit=None))",
+                                     "slalom"),
     "N50_Ts0.01_reduced_vestibular": ("NMPCConfig(vestibular_order='reduced')", "slalom"),
     "graded_2s_N41_forward_sens": ("NMPCConfig(time_steps=(0.01,) * 10 + (0.02,) * 15 + "
                                    "(0.1,) * 16, integrator=Integrator(max_step=0.025, "
@@ -377,12 +378,12 @@ def _child(name: str, quick: bool, realtime: bool = False, prediction: str = "co
 
 #: the step-time ratios the issue asks for, each ``(old, new)`` timed by :func:`_interleaved`:
 #: make("nmpc") against the uniform N = 50 it replaced as the default, the controller against
-#: the one of the issue's filing, the rows alone at equal solver settings, and the optional
-#: bound on the total roll and pitch
+#: the one of the issue's filing, the rows alone at equal solver settings, and the bound on
+#: the total roll and pitch
 RATIOS = {"product_default": ("N50_Ts0.01", "make_default"),
           "formulation_cost": ("N50_Ts0.01_issue_constraints", "N50_Ts0.01"),
           "rows_cost": ("N50_Ts0.01_issue_rows", "N50_Ts0.01"),
-          "attitude_limit_cost": ("N50_Ts0.01", "N50_Ts0.01_attitude_limit")}
+          "attitude_limit_cost": ("N50_Ts0.01_no_attitude_limit", "N50_Ts0.01")}
 
 
 def run(out_path, quick: bool = False) -> dict:
