@@ -262,10 +262,10 @@ class Constraints:
     prediction the plan believes that today's force lasts and tilts for it as far as the legs
     allow (the built-in braking: 10.7 deg of pitch); when the force ends, the tilt can only be
     taken back at the Table 1 rate, and the driver feels it as a force the car does not have
-    for as long as that takes. 6 deg of pitch is what the rate ceiling takes back in about 2 s (0.85 of
-    3.6 deg/s) and the linear MPC's attitude bound; 10 deg of roll was the best measured
-    compromise between the lap and drives with long corners (docs/nmpc.md, "A bound on the
-    attitude")."""
+    for as long as that takes. 6 deg of pitch is what the rate ceiling takes back in about
+    2 s (0.85 of 3.6 deg/s) and the linear MPC's attitude bound; 10 deg of roll was the best
+    measured compromise between the lap and drives with long corners (docs/nmpc.md, "A bound
+    on the attitude")."""
     accel: tuple[float, float, float] | None = None
     """Bounds on |a_p| (surge, sway, heave) [m/s^2]; None: Table 3 (7.1, 7.1, 10)."""
     angular_accel: tuple[float, float, float] | None = None
