@@ -153,3 +153,35 @@ def test_braking_pitches_no_further_than_can_be_taken_back(braking):
 
     assert wrong(bounded) < wrong(unbounded), (wrong(bounded), wrong(unbounded))
     assert not bounded.event_counts()
+
+
+@pytest.mark.acados
+@pytest.mark.parametrize("axis", [0, 1])
+def test_the_advanced_steps_projection_brakes_towards_the_limit(platform, axis):
+    """The tangential predictor's input is projected on the braked band too, not only the QP's
+    rows: at rest 0.5 deg before the limit, a rotational acceleration pushed to its bound ends
+    the first interval at 2/s x 0.5 deg = 1 deg/s towards the limit (the unbraked band would
+    let it reach 0.85 x Table 1, 2.55 / 3.06 deg/s). Away from the limit it is not braked."""
+    from motioncue.cueing.nmpc import NonlinearMPC
+    from motioncue.cueing.nmpc.config import uniform_steps
+
+    mca = NonlinearMPC(NMPCConfig(dt=0.02, time_steps=uniform_steps(25, 0.02)), platform)
+    m, h = mca.model, mca.config.time_steps[0]
+    limit = math.degrees((ROLL, PITCH)[axis])
+    ceiling = (2.55, 3.06)[axis]
+
+    def projected(attitude, push):
+        pose = np.zeros(6)
+        pose[3 + axis] = math.radians(attitude)
+        x0 = m.state_from_pose(pose, np.zeros(6))
+        u = np.zeros(m.nu)
+        u[m.iu.rot.start + axis] = push * m.ubu[m.iu.rot.start + axis]
+        v = mca._project(x0, u)
+        return math.degrees(h * (v[m.iu.rot.start + axis] + v[m.iu.tilt.start + axis]))
+
+    assert math.degrees(m.ubu[m.iu.rot.start + axis]) * h > ceiling   # the bound alone passes it
+    np.testing.assert_allclose(projected(limit - 0.5, +1), 1.0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(projected(0.5 - limit, -1), -1.0, rtol=0, atol=1e-9)
+    # back from the limit, the band's own rate
+    np.testing.assert_allclose(projected(limit - 0.5, -1), -ceiling, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(projected(0.0, +1), ceiling, rtol=0, atol=1e-9)

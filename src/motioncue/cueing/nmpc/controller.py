@@ -442,7 +442,7 @@ class NonlinearMPC:
         at the end of the first interval stays within Table 1 (eq. 40 holds whatever the
         predictor says), then the rotational acceleration so that the total Euler rates there
         stay in the bands of ``Constraints.rotation_excess``, ``.rotation_ceiling`` and
-        ``.yaw_ceiling``."""
+        ``.yaw_ceiling``, braked towards ``.attitude_limit`` as the QP's rows are."""
         m = self.model
         v = np.clip(u, m.lbu, m.ubu)
         rate, lim, h = x0[m.idx.beta_tilt_dot], m.tilt_rate_limits, self.config.time_steps[0]
@@ -450,8 +450,9 @@ class NonlinearMPC:
         v[it] = np.clip(v[it], (-lim - rate) / h, (lim - rate) / h)
         axes = m.rate_axes
         if axes:
-            total = m.pose_of(x0)[1][3:6][axes]
-            lo, hi = self._rate_bands(total)
+            pose, rate = m.pose_of(x0)
+            total = rate[3:6][axes]
+            lo, hi = self._rate_bands(total, pose[3:5] + h * rate[3:5])
             ir = np.arange(m.iu.rot.start, m.iu.rot.start + 3)[axes]
             # the tilt part's share of each axis' acceleration (E maps tilt to Euler axes)
             tilt_acc = (m.tilt_map @ v[it])[axes]
@@ -462,12 +463,17 @@ class NonlinearMPC:
             self.counters["feedback_projected"] += 1
         return v
 
-    def _rate_bands(self, total: np.ndarray):
+    def _rate_bands(self, total: np.ndarray, attitude: np.ndarray):
         """``(lo, hi)``: the total Euler rate at node 1 of each axis in ``model.rate_axes``
-        [rad/s] that the rate rows (:meth:`.model.NMPCModel.rate_bounds`) allow for node 1's
-        reference rotation. The rows are soft in the QP, so a rate already outside the band is
-        only pushed towards it: the band is widened to hold today's rate ``total``."""
-        lo, hi = self.model.rate_bounds(self._omega_at(1))
+        [rad/s] that the rate rows (:meth:`.model.NMPCModel.rate_bounds`, braked by
+        :meth:`.model.NMPCModel.attitude_brake` at node 1's roll and pitch ``attitude`` [rad])
+        allow for node 1's reference rotation. The rows are soft in the QP, so a rate already
+        outside the band is only pushed towards it: the band is widened to hold today's rate
+        ``total``."""
+        m = self.model
+        lo, hi = m.rate_bounds(self._omega_at(1))
+        if m.config.constraints.attitude_limit is not None:
+            lo, hi = m.attitude_brake(lo, hi, attitude)
         return np.minimum(lo, total), np.maximum(hi, total)
 
     def _omega_at(self, k: int) -> np.ndarray:
