@@ -164,6 +164,28 @@ def test_compare_with_the_oracle_reports_ratios(with_oracle):
     assert "oracle: solved for this drive" in text
 
 
+def _oracle_finding(comp):
+    return [f for f in comp.findings if f["finding"].startswith("the oracle converged")]
+
+
+def test_the_findings_say_whether_the_oracle_converged(with_oracle, short):
+    """The ratios are a bar only if IPOPT converged: the findings say so, and the JSON records
+    the solver's status, both when it converged and when it stopped at its iteration limit."""
+    (ok,) = _oracle_finding(with_oracle)
+    assert ok["holds"] is True and "Solve_Succeeded" in ok["evidence"]
+    solver = with_oracle.indicators["oracle_solver"]
+    assert solver["converged"] is True and solver["status"] == "Solve_Succeeded"
+    assert solver["iterations"] >= 1
+    capped = compare(short, mcas=("null", "oracle"), known=False, fit="none",
+                     options={"oracle": {"max_iter": 2}})
+    (bad,) = _oracle_finding(capped)
+    assert bad["holds"] is False
+    assert "Maximum_Iterations_Exceeded" in bad["evidence"] and "2 iterations" in bad["evidence"]
+    assert capped.indicators["oracle_solver"] == {"converged": False, "iterations": 2,
+                                                  "status": "Maximum_Iterations_Exceeded"}
+    assert "not the offline optimum" in format_comparison(capped)
+
+
 def test_cli_compare_on_a_random_drive_with_fit_none(tmp_path, capsys):
     out = tmp_path / "cmp"
     code = main(["compare", "--scenario", "random", "--scenario-opt", "seed=3",

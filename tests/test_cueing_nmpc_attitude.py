@@ -100,7 +100,8 @@ def test_one_number_bounds_both_axes():
 def test_the_converged_optimum_stops_at_the_pitch_bound(platform):
     """IPOPT on the same description: a sustained-tilt weight asks for asin(2 / g) = 11.8 deg
     of pitch (a 2 m/s^2 surge force held from the start, 8 s); the optimum stops at the 6 deg bound
-    (the brake leaves no rate towards it there), and without the bound it goes far beyond."""
+    (the oracle keeps it as linear rows, NMPCModel.attitude), and without the bound it goes
+    far beyond."""
     from motioncue.cueing.oracle import OracleConfig, solve_oracle
 
     dt, n = 0.01, 801

@@ -156,3 +156,18 @@ def test_the_oracle_tilts_to_the_sustained_tilt_of_the_drive(platform):
         pitch[w] = pitch[w][late]
     np.testing.assert_allclose(pitch[1e3], np.arcsin(1.0 / 9.81), rtol=0.03)
     np.testing.assert_allclose(pitch[0.0], 0.0, atol=1e-3)
+
+
+def test_the_oracle_converges_where_the_attitude_bound_binds(platform):
+    """Constraints.attitude_limit is a bound on the total roll and pitch; the real-time NMPC
+    keeps it by braking its rate rows (rows nonlinear in the attitude, on which the
+    whole-drive Gauss-Newton IPOPT cycled: 3000 iterations on the braking, 14 without the
+    bound). The oracle keeps the bound itself, as linear rows: it converges, and its pitch
+    reaches the bound and stays within it."""
+    scenario = scenarios.get("braking")
+    mca = make("oracle", platform=platform, dt=DT, scenario=scenario, max_iter=200)
+    assert mca.solution.success, (mca.solution.status, mca.solution.iterations)
+    limit = mca.model.config.constraints.attitude_limit[1]
+    pitch = np.abs(mca.model.pose_of(mca.solution.X)[0][:, 4])
+    assert pitch.max() <= limit + 1e-6
+    assert pitch.max() > 0.98 * limit

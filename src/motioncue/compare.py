@@ -14,7 +14,9 @@ that ran (a finding about an MCA that did not run is left out):
 6. the same for the NMPC with the ``known`` prediction (when it ran): the oracle knows the
    whole drive, so this separates what the controller loses from what the constant preview
    does not know (on the slalom, measured: sway 6.1x the oracle's with the constant
-   prediction, 1.8x with the known one).
+   prediction, 1.8x with the known one);
+7. with the ``oracle`` run: the oracle converged (IPOPT's status, in ``oracle_solver``), so
+   that its RMSE is the offline optimum and the ratios to it are a bar.
 
 The ``oracle`` (:mod:`motioncue.cueing.oracle`, the NMPC's problem solved over the whole drive
 with perfect knowledge) is the bar, not a competitor: it is left out of findings 1-3, and
@@ -50,8 +52,9 @@ from .tables import COLUMNS, format_cell  # noqa: F401  (the report reads them f
 #: over the whole drive, the rotational ones on their above-threshold parts (sec. 6.2).
 from .tune.objective import JUDGED  # noqa: E402
 
-__all__ = ["Comparison", "compare", "findings", "oracle_ratios", "fit_descriptions",
-           "format_comparison", "DEFAULT_MCAS", "MPC_NAMES", "FITS", "FITTED_MCAS", "ORACLE_BAR"]
+__all__ = ["Comparison", "compare", "findings", "oracle_ratios", "oracle_solver",
+           "fit_descriptions", "format_comparison", "DEFAULT_MCAS", "MPC_NAMES", "FITS",
+           "FITTED_MCAS", "ORACLE_BAR"]
 
 DEFAULT_MCAS = ("classical", "lmpc", "nmpc")
 MPC_NAMES = ("lmpc", "nmpc")
@@ -112,7 +115,8 @@ def _best(values: dict[str, float], lowest: bool) -> str | None:
     return (min if lowest else max)(ok, key=ok.get)
 
 
-def findings(indicators: dict[str, dict], known: dict[str, dict] | None = None) -> list[dict[str, Any]]:
+def findings(indicators: dict[str, dict], known: dict[str, dict] | None = None,
+             oracle_solver: dict[str, Any] | None = None) -> list[dict[str, Any]]:
     """Which of the thesis' findings hold, with evidence, among the MCAs that ran.
 
     Parameters
@@ -121,6 +125,8 @@ def findings(indicators: dict[str, dict], known: dict[str, dict] | None = None) 
         MCA name -> :meth:`SimulationResult.indicators` output.
     known : dict, optional
         MPC name -> indicators of the same MPC with the ``known`` prediction.
+    oracle_solver : dict, optional
+        The oracle's :func:`oracle_solver` (finding 7).
 
     Returns
     -------
@@ -204,7 +210,27 @@ def findings(indicators: dict[str, dict], known: dict[str, dict] | None = None) 
                                    "the oracle's",
                         "holds": all(r <= ORACLE_BAR for r in judged.values()),
                         "evidence": text})
+    # 7. the bar is a bar only if the whole-drive NLP converged
+    if "oracle" in indicators and oracle_solver is not None:
+        ok = bool(oracle_solver["converged"])
+        out.append({"finding": "the oracle converged (its RMSE is the offline optimum)",
+                    "holds": ok, "evidence": _solver_text(oracle_solver)})
     return out
+
+
+def oracle_solver(mca) -> dict[str, Any]:
+    """``{"converged", "iterations", "status"}`` of an oracle MCA's whole-drive NLP (IPOPT)."""
+    sol = mca.solution
+    return {"converged": bool(sol.success), "iterations": int(sol.iterations),
+            "status": str(sol.status)}
+
+
+def _solver_text(solver: dict[str, Any]) -> str:
+    text = f"IPOPT: {solver['status']} after {solver['iterations']} iterations"
+    if not solver["converged"]:
+        text += ("; its plan is not the offline optimum and the RMSE ratios to it are no bar "
+                 "(a larger max_iter, e.g. --mca-opt oracle.max_iter=N, may converge)")
+    return text
 
 
 def _bound_mark(ind: dict, channel: str) -> str:
@@ -319,6 +345,7 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
     ref = build_reference(scenario, reference, dt=dt)
     results: dict[str, SimulationResult] = {}
     known_results: dict[str, SimulationResult] = {}
+    solver = None
     fits: dict[str, dict] = {}
     for name in mcas:
         opts = options.get(name, {})
@@ -328,6 +355,8 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
         else:
             mca = make(name, platform=platform, dt=dt, scenario=scenario, reference=reference, **opts)
         results[name] = simulate(scenario, mca, platform, reference=ref, progress=progress)
+        if name == "oracle":
+            solver = oracle_solver(mca)
         if known and name in MPC_NAMES and reference.prediction != "known":
             kref = replace(reference, prediction="known")
             if name in fits:  # the MPC with the parameters fitted with the constant prediction
@@ -342,10 +371,12 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
     ratios = oracle_ratios(ind)
     if ratios:
         indicators["oracle_ratio"] = ratios
+    if solver is not None:
+        indicators["oracle_solver"] = solver
     name = getattr(scenario, "name", "scenario")
     return Comparison(
         scenario=name, results=results, known=known_results,
-        indicators=indicators, findings=findings(ind, kind),
+        indicators=indicators, findings=findings(ind, kind, solver),
         config={"mcas": list(mcas), "dt": dt, "reference": {"scale": reference.scale,
                                                              "prediction": reference.prediction,
                                                              "vestibular": reference.vestibular},
@@ -384,6 +415,9 @@ def format_comparison(comparison: Comparison) -> str:
                "'>thr' = samples where the reference is above the perception threshold; "
                "'>=' marks an ED on the bound of its search window")
     out += [workspace_line(mca, values) for mca, values in ind.items()]
+    solver = comparison.indicators.get("oracle_solver")
+    if solver is not None and not solver["converged"]:
+        out.append(f"oracle: {_solver_text(solver)}")
     out.append("")
     out.append(f"fit: {comparison.config.get('fit', 'none')}")
     for mca, text in comparison.config.get("fitted", {}).items():

@@ -206,7 +206,10 @@ def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig |
     r = ca.SX.sym("r", m.ny)
     x_next = ca.SX.sym("x_next", nx)
     F = m.integrator(h)
-    soft_expr = ca.vertcat(x[soft_sel.tolist()], m.h) if nsl else ca.SX.zeros(0, 1)
+    # the rows of a solver that knows the whole drive: the rate rows without the attitude
+    # brake, the attitude bound itself as linear rows (NMPCModel.h_offline, .attitude)
+    soft_expr = ca.vertcat(x[soft_sel.tolist()], m.h_offline) if nsl else ca.SX.zeros(0, 1)
+    att_lim = m.attitude_bounds
 
     def soft_rows():
         # lower - sl <= e <= upper + su with sl, su >= 0, written as two one-sided rows
@@ -216,7 +219,8 @@ def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig |
     res = ca.sqrt(scale * W) * (m.y - r)
     slack_res = math.sqrt(scale * Zl) * ca.vertcat(sl, su)
     cost = 0.5 * ca.sumsqr(res) + scale * zl * ca.sum1(ca.vertcat(sl, su)) + 0.5 * ca.sumsqr(slack_res)
-    g_stage = ca.vertcat(F(x, u, p) - x_next, ca.mtimes(ca.DM(m.D_g), u), *soft_rows())
+    g_stage = ca.vertcat(F(x, u, p) - x_next, ca.mtimes(ca.DM(m.D_g), u), *soft_rows(),
+                         m.attitude)
     jr = ca.jacobian(ca.vertcat(res, slack_res), z)
     stage = ca.Function("stage", [z, x_next, p, r], [cost, g_stage])
     stage_h = ca.Function("stage_h", [z, p, r], [ca.mtimes(jr.T, jr)])
@@ -229,7 +233,7 @@ def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig |
     res_e = ca.sqrt(W_e) * (m.y_e - r[:ny_e])
     slack_e = math.sqrt(Zl) * ca.vertcat(sl, su)
     cost_e = 0.5 * ca.sumsqr(res_e) + zl * ca.sum1(ca.vertcat(sl, su)) + 0.5 * ca.sumsqr(slack_e)
-    g_end = ca.vertcat(*soft_rows()) if nsl else ca.SX.zeros(0, 1)
+    g_end = ca.vertcat(*(soft_rows() if nsl else []), m.attitude)
     jr_e = ca.jacobian(ca.vertcat(res_e, slack_e), zN)
     final = ca.Function("final", [zN, p, r], [cost_e, g_end])
     final_h = ca.Function("final_h", [zN, p, r], [ca.mtimes(jr_e.T, jr_e)])
@@ -297,10 +301,10 @@ def solve_oracle(perceived: np.ndarray, dt: float, model, config: OracleConfig |
     lbw = np.concatenate([lbz.ravel("F"), lbN])
     ubw = np.concatenate([ubz.ravel("F"), ubN])
     inf = np.full(nsl, np.inf)
-    lbg_k = np.concatenate([np.zeros(nx), m.lg, soft_lo, -inf])
-    ubg_k = np.concatenate([np.zeros(nx), m.ug, inf, soft_up])
-    lbg = np.concatenate([np.tile(lbg_k, N), soft_lo, -inf])
-    ubg = np.concatenate([np.tile(ubg_k, N), inf, soft_up])
+    lbg_k = np.concatenate([np.zeros(nx), m.lg, soft_lo, -inf, -att_lim])
+    ubg_k = np.concatenate([np.zeros(nx), m.ug, inf, soft_up, att_lim])
+    lbg = np.concatenate([np.tile(lbg_k, N), soft_lo, -inf, -att_lim])
+    ubg = np.concatenate([np.tile(ubg_k, N), inf, soft_up, att_lim])
     w0 = np.concatenate([np.tile(np.concatenate([x0, np.zeros(nu + 2 * nsl)]), N),
                          np.concatenate([x0, np.zeros(2 * nsl)])])
     pv = np.concatenate([node_params.ravel(), ref.ravel()])

@@ -391,6 +391,8 @@ class NMPCModel:
                               f"range (legs {self.leg_min:g}-{self.leg_max:g} m, neutral "
                               f"{np.min(self.neutral_legs):g}-{np.max(self.neutral_legs):g} m)")
         h, lh, uh = [], [], []
+        #: rows of ``h`` that differ in :attr:`h_offline` (row index -> its expression there)
+        offline = {}
         if not with_legs:
             h.append(legs_expr)
             lh += [self.leg_min + c.leg_margin] * 6
@@ -409,11 +411,14 @@ class NMPCModel:
             n0, k = len(lh), len(self.rate_axes)
             lo, hi = self.rate_bounds(ca.vertcat(*[p[i] for i in self.rotation_columns]),
                                       casadi=True)
-            if c.attitude_limit is not None:
-                lo, hi = self.attitude_brake(lo, hi, beta[:2], casadi=True)
             # one row per axis for both bands, scaled to their intersection so the bounds are
             # constant: -1 at its lower end, +1 at its upper end
-            h.append((2 * dbeta[self.rate_axes] - (hi + lo)) / (hi - lo))
+            rows = (2 * dbeta[self.rate_axes] - (hi + lo)) / (hi - lo)
+            if c.attitude_limit is not None:
+                offline[len(h)] = rows
+                lo, hi = self.attitude_brake(lo, hi, beta[:2], casadi=True)
+                rows = (2 * dbeta[self.rate_axes] - (hi + lo)) / (hi - lo)
+            h.append(rows)
             lh += [-1.0] * k
             uh += [1.0] * k
             self.rotation_rows = slice(n0, n0 + k)
@@ -435,6 +440,17 @@ class NMPCModel:
             lh += [-vmax] * 6
             uh += [vmax] * 6
         self.h = ca.vertcat(*h) if h else ca.SX.zeros(0, 1)
+        #: ``h`` for a solver that knows the whole drive (the oracle): the rate rows without the
+        #: attitude brake, which keeps ``attitude_limit`` on a receding horizon; such a solver
+        #: keeps the bound itself, as the linear rows ``attitude`` in ``attitude_bounds``
+        #: (the braked rows are nonlinear in the attitude, and the whole-drive Gauss-Newton
+        #: IPOPT cycled on them: 3000 iterations on the built-in braking, 14 without them)
+        self.h_offline = ca.vertcat(*[offline.get(i, e) for i, e in enumerate(h)]) \
+            if h else ca.SX.zeros(0, 1)
+        #: total roll and pitch [rad] and their bounds (empty without ``attitude_limit``)
+        self.attitude = beta[:2] if c.attitude_limit is not None else ca.SX.zeros(0, 1)
+        self.attitude_bounds = np.asarray(c.attitude_limit if c.attitude_limit is not None
+                                          else (), dtype=float)
         self.lh, self.uh = np.array(lh, dtype=float), np.array(uh, dtype=float)
         self.nh = int(self.h.shape[0])
 
