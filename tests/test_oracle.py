@@ -171,3 +171,23 @@ def test_the_oracle_converges_where_the_attitude_bound_binds(platform):
     pitch = np.abs(mca.model.pose_of(mca.solution.X)[0][:, 4])
     assert pitch.max() <= limit + 1e-6
     assert pitch.max() > 0.98 * limit
+
+
+def test_dotted_nmpc_options_reach_the_oracles_problem(platform):
+    """``make("oracle", **{"constraints.attitude_limit": None})`` (and ``--mca-opt`` with a
+    dotted key) sets the field of the NMPC problem the oracle solves; it used to solve the
+    default problem first and then fail ("preset mca: got 'oracle'")."""
+    from motioncue.cueing.nmpc import Constraints
+
+    scenario = scenarios.get("step").slice(0.0, 2.0)
+    mca = make("oracle", platform=platform, dt=DT, scenario=scenario,
+               **{"constraints.attitude_limit": None, "weights.tracking_decay": 0.7})
+    assert mca.model.config.constraints.attitude_limit is None
+    assert mca.model.config.weights.tracking_decay == 0.7
+    assert mca.model.attitude.shape[0] == 0 and mca.solution.success
+    plain = make("oracle", platform=platform, dt=DT, scenario=scenario,
+                 constraints=Constraints(attitude_limit=None))
+    assert mca.model.config.constraints == plain.model.config.constraints
+    with pytest.raises(ConfigError, match="constraints.no_such_field"):
+        make("oracle", platform=platform, dt=DT, scenario=scenario,
+             **{"constraints.no_such_field": 1.0})

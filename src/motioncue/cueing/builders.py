@@ -186,11 +186,16 @@ def nmpc_model(platform, dt: float, **nmpc_options):
     """
     from .registry import check_options
 
+    from .preset_files import apply_nested
+
     check_options("nmpc", nmpc_options)
     options = dict(nmpc_options)
     for key in ("horizon", "time_steps", "solver", "feedback"):
         options.pop(key, None)
-    return nmpc(platform, dt, solver="ipopt", horizon=1, **options).model
+    # dotted names replace fields of the nested configs, as in make("nmpc", ...)
+    nested = {k: options.pop(k) for k in list(options) if "." in k}
+    mpc = nmpc(platform, dt, solver="ipopt", horizon=1, **options)
+    return (apply_nested(mpc, "nmpc", nested, platform) if nested else mpc).model
 
 
 @register("oracle", realtime=False)
@@ -206,3 +211,9 @@ def oracle(platform, dt, scenario=None, reference=None, *, grid_step: float | No
     return build_oracle(platform, dt, nmpc_model(platform, dt, **nmpc_options), scenario=scenario,
                         reference=reference, grid_step=grid_step, tol=tol, max_iter=max_iter,
                         print_level=print_level)
+
+
+#: make() passes dotted options (``constraints.attitude_limit``) to the builder, which hands
+#: them to the NMPC whose problem the oracle solves, instead of applying them to a config of
+#: the oracle's own (it has none)
+oracle.forwards_nested = True

@@ -117,7 +117,10 @@ def make(name: str, platform=None, dt: float = 0.01, scenario=None, reference=No
 
         platform = StewartPlatform.preset("davsi")
     nested = {k: v for k, v in options.items() if "." in k}
-    options = {k: v for k, v in options.items() if "." not in k}
+    if getattr(builder, "forwards_nested", False):
+        nested = {}   # the builder applies them itself (the oracle: to the NMPC it solves)
+    else:
+        options = {k: v for k, v in options.items() if "." not in k}
     if from_file:
         mca = make_from_preset(builder, name, preset, platform, dt, scenario=scenario,
                                reference=reference, **options)
