@@ -184,9 +184,8 @@ def nmpc_model(platform, dt: float, **nmpc_options):
     horizon, which builds no acados code), so the oracle always solves the problem of the
     NMPC a user gets, with the same options (e.g. ``weights="table2"``).
     """
-    from .registry import check_options
-
     from .preset_files import apply_nested
+    from .registry import check_options
 
     check_options("nmpc", nmpc_options)
     options = dict(nmpc_options)
@@ -198,7 +197,7 @@ def nmpc_model(platform, dt: float, **nmpc_options):
     return (apply_nested(mpc, "nmpc", nested, platform) if nested else mpc).model
 
 
-@register("oracle", realtime=False)
+@register("oracle", realtime=False, forwards_nested=True)
 def oracle(platform, dt, scenario=None, reference=None, *, grid_step: float | None = None,
            tol: float = 1e-6, max_iter: int = 3000, print_level: int = 0, **nmpc_options):
     """The offline optimum: the NMPC's problem over the whole ``scenario`` (IPOPT), replayed.
@@ -211,9 +210,3 @@ def oracle(platform, dt, scenario=None, reference=None, *, grid_step: float | No
     return build_oracle(platform, dt, nmpc_model(platform, dt, **nmpc_options), scenario=scenario,
                         reference=reference, grid_step=grid_step, tol=tol, max_iter=max_iter,
                         print_level=print_level)
-
-
-#: make() passes dotted options (``constraints.attitude_limit``) to the builder, which hands
-#: them to the NMPC whose problem the oracle solves, instead of applying them to a config of
-#: the oracle's own (it has none)
-oracle.forwards_nested = True

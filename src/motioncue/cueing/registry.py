@@ -19,16 +19,21 @@ __all__ = ["NAMES", "BUILTIN_NAMES", "names", "make", "register", "allowed_optio
 BUILTIN_NAMES = ("null", "direct", "classical", "optimal", "adaptive", "lmpc", "nmpc", "oracle")
 #: Built-in MCAs that need the whole drive beforehand, so the real-time server cannot run them.
 _OFFLINE = {"oracle"}
+#: MCAs whose builder takes the dotted options of make() itself (the oracle hands them to the
+#: NMPC whose problem it solves; it has no config of its own to apply them to).
+_FORWARDS_NESTED: set[str] = set()
 
 _BUILDERS: dict[str, Callable[..., Any]] = {}
 
 
-def register(name: str, *, realtime: bool = True):
+def register(name: str, *, realtime: bool = True, forwards_nested: bool = False):
     """Decorator: ``builder(platform, dt, scenario, reference, **options) -> MCA``.
 
     ``name`` becomes one of :func:`names` (for :func:`make`, the CLI and the server); a
     built-in name is replaced. ``realtime=False`` marks an MCA that needs the whole drive
-    beforehand (offline only: the server refuses it).
+    beforehand (offline only: the server refuses it). ``forwards_nested=True``: the builder
+    gets the dotted options (``constraints.attitude_limit``) among its keywords, instead of
+    :func:`make` applying them to the built MCA's config afterwards.
     """
     if not isinstance(name, str) or not name.isidentifier():
         from ..errors import ConfigError
@@ -39,10 +44,8 @@ def register(name: str, *, realtime: bool = True):
         if name in _BUILDERS and fn.__module__ == f"{__package__}.builders":
             return fn  # the built-in builders load late: a user's replacement made before stays
         _BUILDERS[name] = fn
-        if realtime:
-            _OFFLINE.discard(name)
-        else:
-            _OFFLINE.add(name)
+        for flags, on in ((_OFFLINE, not realtime), (_FORWARDS_NESTED, forwards_nested)):
+            (flags.add if on else flags.discard)(name)
         return fn
 
     return deco
@@ -117,8 +120,8 @@ def make(name: str, platform=None, dt: float = 0.01, scenario=None, reference=No
 
         platform = StewartPlatform.preset("davsi")
     nested = {k: v for k, v in options.items() if "." in k}
-    if getattr(builder, "forwards_nested", False):
-        nested = {}   # the builder applies them itself (the oracle: to the NMPC it solves)
+    if name in _FORWARDS_NESTED:
+        nested = {}   # the builder applies them itself
     else:
         options = {k: v for k, v in options.items() if "." not in k}
     if from_file:

@@ -168,6 +168,11 @@ ATTITUDE_BAND_FLOOR = 0.5
 _SUSTAINED_TILT_MAX = np.pi / 6
 
 
+def _scaled_row(value, lo, hi):
+    """A band row scaled to constant bounds: ``value`` at ``lo`` is -1, at ``hi`` +1."""
+    return (2 * value - (hi + lo)) / (hi - lo)
+
+
 def _lag(z, f, a):
     """One step of a first-order lag from ``z`` towards the held input ``f``, ``a`` =
     ``exp(-h / T)``."""
@@ -391,8 +396,6 @@ class NMPCModel:
                               f"range (legs {self.leg_min:g}-{self.leg_max:g} m, neutral "
                               f"{np.min(self.neutral_legs):g}-{np.max(self.neutral_legs):g} m)")
         h, lh, uh = [], [], []
-        #: rows of ``h`` that differ in :attr:`h_offline` (row index -> its expression there)
-        offline = {}
         if not with_legs:
             h.append(legs_expr)
             lh += [self.leg_min + c.leg_margin] * 6
@@ -411,14 +414,11 @@ class NMPCModel:
             n0, k = len(lh), len(self.rate_axes)
             lo, hi = self.rate_bounds(ca.vertcat(*[p[i] for i in self.rotation_columns]),
                                       casadi=True)
-            # one row per axis for both bands, scaled to their intersection so the bounds are
-            # constant: -1 at its lower end, +1 at its upper end
-            rows = (2 * dbeta[self.rate_axes] - (hi + lo)) / (hi - lo)
+            # one row per axis for both bands, scaled to their intersection
+            unbraked = _scaled_row(dbeta[self.rate_axes], lo, hi)
             if c.attitude_limit is not None:
-                offline[len(h)] = rows
                 lo, hi = self.attitude_brake(lo, hi, beta[:2], casadi=True)
-                rows = (2 * dbeta[self.rate_axes] - (hi + lo)) / (hi - lo)
-            h.append(rows)
+            h.append(_scaled_row(dbeta[self.rate_axes], lo, hi))
             lh += [-1.0] * k
             uh += [1.0] * k
             self.rotation_rows = slice(n0, n0 + k)
@@ -427,7 +427,7 @@ class NMPCModel:
         self.perceived_rows = {}
         for axis in self.perceived_axes:
             lo, hi = self.perceived_band(p[self.perceived_columns[axis]], axis, casadi=True)
-            h.append((2 * perceived[3 + axis] - (hi + lo)) / (hi - lo))
+            h.append(_scaled_row(perceived[3 + axis], lo, hi))
             lh.append(-1.0)
             uh.append(1.0)
             self.perceived_rows[axis] = len(lh) - 1
@@ -445,8 +445,9 @@ class NMPCModel:
         #: keeps the bound itself, as the linear rows ``attitude`` in ``attitude_bounds``
         #: (the braked rows are nonlinear in the attitude, and the whole-drive Gauss-Newton
         #: IPOPT cycled on them: 3000 iterations on the built-in braking, 14 without them)
-        self.h_offline = ca.vertcat(*[offline.get(i, e) for i, e in enumerate(h)]) \
-            if h else ca.SX.zeros(0, 1)
+        rr = self.rotation_rows
+        self.h_offline = self.h if c.attitude_limit is None else \
+            ca.vertcat(self.h[:rr.start], unbraked, self.h[rr.stop:])
         #: total roll and pitch [rad] and their bounds (empty without ``attitude_limit``)
         self.attitude = beta[:2] if c.attitude_limit is not None else ca.SX.zeros(0, 1)
         self.attitude_bounds = np.asarray(c.attitude_limit if c.attitude_limit is not None
