@@ -238,3 +238,46 @@ def test_the_report_carries_the_oracle_ratios(with_oracle, tmp_path):
         else:
             assert float(shown) == value   # exact: the page carries the JSON's float
     assert "RMSE / oracle" in page and 'data-fit="none"' in page
+
+
+def _track(rmse, still, above=True):
+    """A channel's indicators with only what the standing-still finding reads."""
+    return {"rmse": rmse, "rmse_still": still, "rmse_above": rmse if above else float("nan"),
+            "cc": 0.5, "cc_above": 0.5, "ed": 0.1}
+
+
+def _still_finding(comp_findings):
+    return [f for f in comp_findings if f["finding"].startswith("every MCA cues better than")]
+
+
+def test_the_findings_name_an_mca_that_cues_worse_than_standing_still():
+    """slalom2x, the default NMPC: surge RMSE 0.237 where standing still gives 0.173. The
+    finding names the MCA, the channel and both numbers; a channel that never crosses its
+    threshold (rmse_above undefined) is not judged, nor is the oracle."""
+    from motioncue.compare import findings
+    from motioncue.metrics import CHANNELS
+
+    def ind(**worse):
+        track = {ch: _track(0.1, 0.2) for ch in CHANNELS}
+        track.update(worse)
+        return {"tracking": track, "workspace": {"iqr_mean": 0.05}}
+
+    fs = findings({"lmpc": ind(), "nmpc": ind(surge=_track(0.237, 0.173)),
+                   "oracle": ind(sway=_track(0.5, 0.2)),
+                   "classical": ind(heave=_track(0.3, 0.2, above=False))})
+    (f,) = _still_finding(fs)
+    assert f["holds"] is False
+    assert "nmpc surge 0.2370 > 0.1730" in f["evidence"]
+    assert "oracle" not in f["evidence"] and "heave" not in f["evidence"]
+    (ok,) = _still_finding(findings({"lmpc": ind(), "nmpc": ind()}))
+    assert ok["holds"] is True
+
+
+def test_comparison_json_carries_rmse_still(short):
+    comp = compare(short, mcas=("null", "classical"), known=False, fit="none")
+    track = comp.to_json()["indicators"]["mcas"]["classical"]["tracking"]["surge"]
+    null = comp.to_json()["indicators"]["mcas"]["null"]["tracking"]["surge"]
+    # the null MCA is standing still: its RMSE is the bar itself
+    assert null["rmse"] == pytest.approx(null["rmse_still"], rel=1e-9)
+    assert track["rmse_still"] == pytest.approx(null["rmse_still"], rel=1e-9)
+    assert track["rmse"] < track["rmse_still"]

@@ -184,3 +184,15 @@ def test_workspace_leg_chatter_is_the_nyquist_amplitude_of_the_leg_accelerations
     ws = metrics.workspace_indicators(legs, 1.3, 1.9, rates, dt)
     assert ws["leg_chatter"] == pytest.approx(2.0, rel=1e-12)
     assert "leg_chatter" not in metrics.workspace_indicators(legs, 1.3, 1.9)
+
+
+def test_rmse_still_is_the_references_own_rms_and_the_null_signals_rmse():
+    """Standing still perceives nothing, so its RMSE is the reference's RMS: the bar below
+    which a cue is worth giving at all."""
+    t = np.arange(0.0, 4.0, 0.01)
+    ref = 0.5 * np.sin(2 * np.pi * t)                     # RMS 0.5 / sqrt(2)
+    ind = metrics.channel_indicators(ref, 0.8 * ref, 0.01, threshold=0.17)
+    assert ind.rmse_still == pytest.approx(0.5 / np.sqrt(2), rel=1e-3)
+    assert ind.rmse_still == pytest.approx(metrics.rmse(ref, np.zeros_like(ref)), rel=0, abs=1e-15)
+    assert ind.rmse == pytest.approx(0.2 * ind.rmse_still, rel=1e-12)
+    assert ind.to_dict()["rmse_still"] == ind.rmse_still

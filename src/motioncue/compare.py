@@ -16,7 +16,11 @@ that ran (a finding about an MCA that did not run is left out):
    does not know (on the slalom, measured: sway 6.1x the oracle's with the constant
    prediction, 1.8x with the known one);
 7. with the ``oracle`` run: the oracle converged (IPOPT's status, in ``oracle_solver``), so
-   that its RMSE is the offline optimum and the ratios to it are a bar.
+   that its RMSE is the offline optimum and the ratios to it are a bar;
+8. every MCA cues better than standing still: on each translational channel whose reference
+   crosses its threshold, the RMSE is below ``rmse_still``, the reference's own RMS (what a
+   platform that does not move scores). The rotational channels are left out: tilt
+   coordination adds sub-threshold rotation by design, which their whole-drive RMSE counts.
 
 The ``oracle`` (:mod:`motioncue.cueing.oracle`, the NMPC's problem solved over the whole drive
 with perfect knowledge) is the bar, not a competitor: it is left out of findings 1-3, and
@@ -69,6 +73,9 @@ _SELF_FITTING = ("classical", "optimal", "adaptive")
 #: The NMPC is judged close to the offline optimum when its surge and sway RMSE are at most
 #: this multiple of the oracle's [-].
 ORACLE_BAR = 1.3
+#: Relative margin above ``rmse_still`` before finding 8 calls an MCA worse than standing
+#: still (the null MCA scores ``rmse_still`` itself, up to rounding).
+STILL_TOLERANCE = 1e-9
 #: An oracle RMSE below this is "the channel does not move": no ratio [channel unit].
 _RATIO_FLOOR = 1e-6
 
@@ -215,6 +222,25 @@ def findings(indicators: dict[str, dict], known: dict[str, dict] | None = None,
         ok = bool(oracle_solver["converged"])
         out.append({"finding": "the oracle converged (its RMSE is the offline optimum)",
                     "holds": ok, "evidence": _solver_text(oracle_solver)})
+    # 8. a cue worth giving: below standing still on every channel that crosses its threshold
+    if names:
+        worse, judged = [], set()
+        for channel in (ch for ch, suffix in JUDGED if not suffix):
+            for m in names:
+                track = indicators[m]["tracking"][channel]
+                still = track.get("rmse_still")
+                if still is None or not _finite(track.get("rmse_above")):
+                    continue              # the channel never crosses its threshold: not judged
+                judged.add(channel)
+                if track["rmse"] > still * (1.0 + STILL_TOLERANCE):
+                    worse.append(f"{m} {channel} {_fmt(track['rmse'])} > {_fmt(still)}")
+        if judged:
+            channels = ", ".join(ch for ch, _ in JUDGED if ch in judged)
+            out.append({"finding": "every MCA cues better than standing still (RMSE below the "
+                                   "reference's own RMS)",
+                        "holds": not worse,
+                        "evidence": ("worse than standing still: " + "; ".join(worse)) if worse
+                        else f"all of {', '.join(names)} on {channels}"})
     return out
 
 

@@ -195,6 +195,10 @@ class ChannelIndicators:
         Half-width of the window ED was searched in [s].
     ed_at_bound : bool
         ED sits on the window's bound (the best shift may lie beyond it).
+    rmse_still : float
+        RMSE of standing still: the reference's own RMS, since a platform that does not move
+        perceives nothing. An MCA whose ``rmse`` is above it cues the channel worse than no
+        motion at all.
     """
 
     rmse: float
@@ -207,6 +211,7 @@ class ChannelIndicators:
     spurious: CueCount
     ed_bound: float
     ed_at_bound: bool
+    rmse_still: float
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -230,6 +235,7 @@ def channel_indicators(ref, x, dt: float, threshold: float,
         spurious=spurious_cues(ref, x, threshold, dt),
         ed_bound=bound,
         ed_at_bound=bool(np.isfinite(ed) and bound > 0 and abs(ed) >= bound - 0.5 * dt),
+        rmse_still=rmse(ref, np.zeros_like(ref)),
     )
 
 
