@@ -186,3 +186,30 @@ def test_the_advanced_steps_projection_brakes_towards_the_limit(platform, axis):
     # back from the limit, the band's own rate
     np.testing.assert_allclose(projected(limit - 0.5, -1), -ceiling, rtol=0, atol=1e-9)
     np.testing.assert_allclose(projected(0.0, +1), ceiling, rtol=0, atol=1e-9)
+
+
+def _square_waves(duration=10.0, dt=0.01):
+    """A broken telemetry source: +-8 m/s^2 square waves in surge (0.7 Hz) and sway (0.45 Hz),
+    no rotation. The QP fails at some reversals (HPIPM status 3), and the fallback plan runs."""
+    from motioncue.scenarios.scenario import Scenario
+
+    t = np.arange(int(round(duration / dt)) + 1) * dt
+    f = np.column_stack([8.0 * np.sign(np.sin(2 * np.pi * 0.7 * t)),
+                         8.0 * np.sign(np.cos(2 * np.pi * 0.45 * t)), np.full_like(t, -9.81)])
+    return Scenario("square_waves", t, f, np.zeros_like(f))
+
+
+def test_the_fallback_plan_keeps_the_rate_band(platform):
+    """When the solver fails, the shifted previous plan's input goes through the same
+    projection as the advanced step's: bounds, Table 1's tilt rate and the braked rate band.
+    Before, the plan was replayed as it was and the measured pitch rate reached 12.5 deg/s
+    (3.5x Table 1) within four samples of a failure, with no vehicle rotation at all."""
+    from nmpc_helpers import SERVO_OVERSHOOT, excess_ratio
+
+    res = simulate(_square_waves(), make("nmpc", platform=platform, dt=0.01), platform)
+    d = res.diagnostics
+    ratio = excess_ratio(res)
+    assert ratio <= 1.0 + SERVO_OVERSHOOT, (
+        f"roll/pitch rate {ratio:.2f} x Table 1 (fallback steps {int(d['fallback'].sum())})")
+    lo, hi = res.leg_range
+    assert res.legs.min() >= lo and res.legs.max() <= hi

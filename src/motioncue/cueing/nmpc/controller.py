@@ -436,13 +436,14 @@ class NonlinearMPC:
         w = self._sx_w
         return (1.0 - w) * ref[self._sx_lo] + w * ref[self._sx_hi]
 
-    def _project(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def _project(self, x0: np.ndarray, u: np.ndarray, count: bool = True) -> np.ndarray:
         """The tangential predictor can leave the QP's feasible set where the active set
         changes: clip the input to its bounds and the tilt acceleration so that the tilt rate
         at the end of the first interval stays within Table 1 (eq. 40 holds whatever the
         predictor says), then the rotational acceleration so that the total Euler rates there
         stay in the bands of ``Constraints.rotation_excess``, ``.rotation_ceiling`` and
-        ``.yaw_ceiling``, braked towards ``.attitude_limit`` as the QP's rows are."""
+        ``.yaw_ceiling``, braked towards ``.attitude_limit`` as the QP's rows are. The
+        fallback plan's input goes through it too (``count=False``: not a feedback event)."""
         m = self.model
         v = np.clip(u, m.lbu, m.ubu)
         rate, lim, h = x0[m.idx.beta_tilt_dot], m.tilt_rate_limits, self.config.time_steps[0]
@@ -459,7 +460,7 @@ class NonlinearMPC:
             lo = (lo - total) / h - tilt_acc
             hi = (hi - total) / h - tilt_acc
             v[ir] = np.clip(np.clip(v[ir], lo, hi), m.lbu[ir], m.ubu[ir])
-        if np.any(np.abs(v - u) > 1e-9):
+        if count and np.any(np.abs(v - u) > 1e-9):
             self.counters["feedback_projected"] += 1
         return v
 
@@ -501,11 +502,15 @@ class NonlinearMPC:
         return bool(np.max(np.abs(speed)) > v_cap)
 
     def _fallback_input(self, x0: np.ndarray) -> np.ndarray:
-        """Shifted previous plan, or a critically damped return to neutral."""
+        """Shifted previous plan, or a critically damped return to neutral. The plan's input
+        is projected like the advanced step's (:meth:`_project`): replayed as it was, it was
+        planned for the state the plan predicted, and after a failed solve on the square
+        waves of ``tests/test_cueing_nmpc_attitude.py`` it drove the pitch rate to 3.5x
+        Table 1 within four samples."""
         m, cfg = self.model, self.config
         if self._backup is not None and self._consecutive < cfg.fallback.max_failures:
             self.counters["fallback_plan"] += 1
-            return self._backup[1][0].copy()
+            return self._project(x0, self._backup[1][0], count=False)
         self.counters["fallback_neutral"] += 1
         wn = cfg.fallback.return_bandwidth
         pose, rate = m.pose_of(x0)
