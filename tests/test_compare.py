@@ -268,6 +268,7 @@ def test_the_findings_name_an_mca_that_cues_worse_than_standing_still():
     (f,) = _still_finding(fs)
     assert f["holds"] is False
     assert "nmpc surge 0.2370 > 0.1730" in f["evidence"]
+    assert f["score"] == "nmpc surge worse"             # what the CLI prints beside the line
     assert "oracle" not in f["evidence"] and "heave" not in f["evidence"]
     (ok,) = _still_finding(findings({"lmpc": ind(), "nmpc": ind()}))
     assert ok["holds"] is True

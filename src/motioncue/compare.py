@@ -233,13 +233,16 @@ def findings(indicators: dict[str, dict], known: dict[str, dict] | None = None,
                     continue              # the channel never crosses its threshold: not judged
                 judged.add(channel)
                 if track["rmse"] > still * (1.0 + STILL_TOLERANCE):
-                    worse.append(f"{m} {channel} {_fmt(track['rmse'])} > {_fmt(still)}")
+                    worse.append((f"{m} {channel}", f"{_fmt(track['rmse'])} > {_fmt(still)}"))
         if judged:
             channels = ", ".join(ch for ch, _ in JUDGED if ch in judged)
             out.append({"finding": "every MCA cues better than standing still (RMSE below the "
                                    "reference's own RMS)",
                         "holds": not worse,
-                        "evidence": ("worse than standing still: " + "; ".join(worse)) if worse
+                        "score": (", ".join(w for w, _ in worse) + " worse") if worse
+                        else f"{len(names)} MCAs on {channels}",
+                        "evidence": ("worse than standing still: "
+                                     + "; ".join(f"{w} {v}" for w, v in worse)) if worse
                         else f"all of {', '.join(names)} on {channels}"})
     return out
 
