@@ -119,11 +119,9 @@ def make(name: str, platform=None, dt: float = 0.01, scenario=None, reference=No
         from ..platform import StewartPlatform
 
         platform = StewartPlatform.preset("davsi")
-    nested = {k: v for k, v in options.items() if "." in k}
-    if name in _FORWARDS_NESTED:
-        nested = {}   # the builder applies them itself
-    else:
-        options = {k: v for k, v in options.items() if "." not in k}
+    # dotted options replace fields of the built MCA's config, unless the builder takes them
+    nested = {} if name in _FORWARDS_NESTED else {k: v for k, v in options.items() if "." in k}
+    options = {k: v for k, v in options.items() if k not in nested}
     if from_file:
         mca = make_from_preset(builder, name, preset, platform, dt, scenario=scenario,
                                reference=reference, **options)
