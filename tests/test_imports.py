@@ -161,7 +161,7 @@ LAYERS = (
               "motioncue._acados", "motioncue.frames", "motioncue.lti", "motioncue.protocol",
               "motioncue.metrics")),
     ("models", ("motioncue.vestibular", "motioncue.platform", "motioncue.scenarios")),
-    ("harness parts", ("motioncue.reference", "motioncue.emulator")),
+    ("harness parts", ("motioncue.reference", "motioncue.emulator", "motioncue.limiter")),
     ("mca", ("motioncue.cueing",)),
     ("closed loop", ("motioncue.simulation", "motioncue.tables", "motioncue.plots")),
     ("studies", ("motioncue.compare", "motioncue.report", "motioncue.study", "motioncue.bench",

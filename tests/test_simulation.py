@@ -56,12 +56,14 @@ def test_direct_mca_reproduces_a_small_translational_drive(platform):
 
 
 def test_direct_mca_on_a_sustained_acceleration_hits_the_end_stops_and_they_hold(platform):
+    """Without the final limiter the emulator's own clamps and end stops hold the legs."""
     n = 600
     t = np.arange(n) * 0.01
     f = np.tile([3.0, 0.0, -G], (n, 1))  # 1.5 m/s^2 after scaling: out of stroke within a second
-    res = simulate(Drive(t, f, np.zeros((n, 3))), make("direct", platform=platform), platform)
+    res = simulate(Drive(t, f, np.zeros((n, 3))), make("direct", platform=platform), platform, limiter=None)
     counts = res.event_counts()
     assert counts.get("setpoint_clamped", 0) > 0
+    assert "command_limited" not in counts
     lo, hi = platform.limits.leg_min, platform.limits.leg_max
     assert res.legs.min() >= lo - 1e-12 and res.legs.max() <= hi + 1e-12
 

@@ -45,6 +45,10 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario-opt", action="append", default=[], metavar="KEY=VALUE",
                    help="a parameter of the built-in scenario, e.g. amplitude=2 (repeatable; see "
                         "`motioncue scenarios --json`)")
+    p.add_argument("--limiter", action="store_true",
+                   help="pass every command through the server's final limiter (its defaults) on its way "
+                        "to the emulator, as on a rig; each command it changes is a command_limited "
+                        "event (default: the MCA's commands as they are)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -264,6 +268,7 @@ def _cmd_run(args) -> int:
     from . import cueing
     from .plots import plot_all
     from .reference import ReferenceConfig
+    from .limiter import LimiterConfig
     from .simulation import simulate
     from ._json import dumps
     from .tables import format_table
@@ -278,7 +283,8 @@ def _cmd_run(args) -> int:
         options = {**options, "preset": args.preset}
     mca = cueing.make(args.mca, platform=platform, dt=args.dt, scenario=scenario, reference=reference,
                       **options)
-    result = simulate(scenario, mca, platform, reference=reference, duration=args.duration, progress=True)
+    result = simulate(scenario, mca, platform, reference=reference, duration=args.duration, progress=True,
+                      limiter=LimiterConfig() if args.limiter else None)
     result.save(out / "result.parquet")
     indicators = result.indicators()
     (out / "indicators.json").write_text(dumps(indicators, indent=2))
@@ -329,6 +335,7 @@ def _cmd_compare(args) -> int:
     from .compare import compare, format_comparison
     from .reference import ReferenceConfig
     from .report import write_comparison
+    from .limiter import LimiterConfig
 
     mcas = _mca_list(args.mca)
     _check_common(args)
@@ -341,7 +348,8 @@ def _cmd_compare(args) -> int:
     reference = ReferenceConfig(scale=args.scale, prediction=args.prediction)
     comp = compare(scenario, mcas, platform, dt=args.dt, reference=reference, known=not args.no_known,
                    progress=True, options=_merge_options(options, _preset_options(args.preset, mcas)),
-                   fit=args.fit, fit_trials=args.fit_trials, fit_seed=args.fit_seed)
+                   fit=args.fit, fit_trials=args.fit_trials, fit_seed=args.fit_seed,
+                   limiter=LimiterConfig() if args.limiter else None)
     paths = write_comparison(comp, Path(args.out))
     print(format_comparison(comp))
     print()

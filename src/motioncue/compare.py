@@ -50,6 +50,7 @@ from ._validate import choice
 from .errors import ConfigError
 from .metrics import CHANNELS, DEFAULT_MAX_DELAY
 from .reference import ReferenceConfig, build_reference
+from .limiter import LimiterConfig
 from .simulation import SimulationResult, simulate
 from .tables import COLUMNS, format_cell  # noqa: F401  (the report reads them from here too)
 #: Channels on which tracking is judged (the tune objective's too): the translational ones
@@ -322,7 +323,7 @@ def _fmt(value, digits: int = 4) -> str:
 def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
             reference: ReferenceConfig | None = None, known: bool = True, progress: bool = False,
             options: dict[str, dict] | None = None, fit: str = "none", fit_trials: int | None = None,
-            fit_seed: int = 0) -> Comparison:
+            fit_seed: int = 0, limiter: LimiterConfig | None = None) -> Comparison:
     """Run each MCA in ``mcas`` on ``scenario``; the MPCs also with the ``known`` prediction.
 
     Parameters
@@ -349,6 +350,8 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
         Trial budget of each fit (default :data:`motioncue.tune.fit.FIT_TRIALS`).
     fit_seed : int
         Sampler seed of the fits.
+    limiter : LimiterConfig, optional
+        The final command limiter in every run (:func:`motioncue.simulate`); default none.
     """
     from dataclasses import replace
 
@@ -383,7 +386,7 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
                                            seed=fit_seed, mca_options=opts, progress=progress)
         else:
             mca = make(name, platform=platform, dt=dt, scenario=scenario, reference=reference, **opts)
-        results[name] = simulate(scenario, mca, platform, reference=ref, progress=progress)
+        results[name] = simulate(scenario, mca, platform, reference=ref, progress=progress, limiter=limiter)
         if name == "oracle":
             solver = oracle_solver(mca)
         if known and name in MPC_NAMES and reference.prediction != "known":
@@ -393,7 +396,7 @@ def compare(scenario, mcas=DEFAULT_MCAS, platform=None, *, dt: float = 0.01,
             else:
                 kmca = make(name, platform=platform, dt=dt, scenario=scenario, reference=kref, **opts)
             known_results[name] = simulate(scenario, kmca, platform, reference=build_reference(scenario, kref, dt=dt),
-                                           progress=progress)
+                                           progress=progress, limiter=limiter)
     ind = {name: r.indicators(max_delay=DEFAULT_MAX_DELAY) for name, r in results.items()}
     kind = {name: r.indicators(max_delay=DEFAULT_MAX_DELAY) for name, r in known_results.items()}
     indicators = {"mcas": ind, "known": kind}

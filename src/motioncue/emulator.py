@@ -97,10 +97,12 @@ class LimitEvent:
     leg : int
         Leg index 0-5.
     kind : str
-        One of ``setpoint_clamped``, ``velocity_limit``, ``acceleration_limit``, ``end_stop``.
+        One of ``setpoint_clamped``, ``velocity_limit``, ``acceleration_limit``, ``end_stop``
+        (the emulator's), or ``command_limited`` (the final command limiter of
+        :func:`motioncue.simulate` changed this leg's set-point).
     value : float
         The value that was limited: set-point length [m], leg speed [m/s], acceleration
-        [m/s^2] or position [m].
+        [m/s^2] or position [m]; for ``command_limited`` the leg length the MCA asked for [m].
     """
 
     t: float

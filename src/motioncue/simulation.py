@@ -8,7 +8,17 @@ kinematics of the simulated legs), never from the MCA's own prediction.
 The loop at sample ``k`` (time ``t_k``)::
 
     command_k = mca.step(CueingInput(t_k, f_s[k], omega_s[k], perceived_s[k], preview_k), state_k)
-    state_{k+1} = emulator.step(command_k)
+    sent_k = limiter(command_k)          # only with limiter=LimiterConfig(...)
+    state_{k+1} = emulator.step(sent_k)
+
+With ``limiter`` (a :class:`~motioncue.limiter.LimiterConfig`; off by default) the server's
+final limiter (:class:`motioncue.limiter.PoseLimiter`) sits between the MCA and the emulator,
+as on a rig: it keeps the legs ``leg_margin`` inside their range and their set-points' speed
+and acceleration at the given fractions of the platform's limits, whatever the MCA asks; a
+command within those limits passes unchanged. Each command it had to change is a
+``command_limited`` event (one per changed leg), beside the emulator's own events. Off, the
+emulator receives the MCA's commands as they are (what the MCA asks of the platform on its
+own; the emulator clamps set-points and has end stops).
 """
 
 from __future__ import annotations
@@ -27,6 +37,7 @@ from .emulator import EmulatorConfig, LimitEvent, PlatformEmulator
 from .errors import ConfigError, InputDataError
 from .protocol import Configured, CueingInput, MotionCueingAlgorithm, built_for, check_platform
 from .reference import Reference, ReferenceConfig, build_reference, prediction
+from .limiter import LimiterConfig, PoseLimiter
 
 __all__ = ["SimulationResult", "simulate", "eye_point_motion"]
 
@@ -212,6 +223,7 @@ def simulate(
     reference: ReferenceConfig | Reference | None = None,
     emulator: EmulatorConfig | None = None,
     duration: float | None = None,
+    limiter: LimiterConfig | None = None,
     progress: bool = False,
 ) -> SimulationResult:
     """Run ``mca`` on ``scenario`` in closed loop with the platform emulator.
@@ -232,6 +244,10 @@ def simulate(
     emulator : EmulatorConfig, optional
     duration : float, optional
         Simulate only the first ``duration`` seconds [s].
+    limiter : LimiterConfig, optional
+        Put the server's final command limiter between the MCA and the emulator; ``None`` (the
+        default) sends the MCA's commands unchanged. The ``cmd_*`` series are what the MCA
+        asked for either way; ``command_limited`` events say where the limiter acted.
     progress : bool
         Show a progress bar for long runs.
     """
@@ -256,8 +272,14 @@ def simulate(
         n = min(n, int(round(duration / dt)) + 1)
     predictor = prediction(ref.config.prediction, ref.config)
     horizon = np.asarray(mca.horizon, dtype=float)
+    if limiter is not None and not isinstance(limiter, LimiterConfig):
+        raise ConfigError("limiter", type(limiter).__name__, "a LimiterConfig or None")
     emu = PlatformEmulator(platform, dt, emulator)
     state = emu.reset()
+    guard = PoseLimiter(platform, limiter, dt) if limiter is not None else None
+    if guard is not None:
+        guard.reset(state.pose)
+    limited: list[LimitEvent] = []
     mca.reset(state)
 
     rec = {name: np.empty((n, 6)) for name in ("pose", "pose_rate", "pose_accel", "legs", "leg_rates",
@@ -279,6 +301,12 @@ def simulate(
         rec["pose"][k], rec["pose_rate"][k], rec["pose_accel"][k] = state.pose, state.pose_rate, state.pose_accel
         rec["legs"][k], rec["leg_rates"][k] = state.legs, state.leg_rates
         rec["cmd_pose"][k], rec["cmd_rate"][k], rec["cmd_accel"][k] = cmd.pose, cmd.pose_rate, cmd.pose_accel
+        if guard is not None:
+            cmd, legs, was_limited = guard.apply(cmd)
+            if was_limited:
+                asked = guard.target
+                limited.extend(LimitEvent(float(ref.t[k]), int(i), "command_limited", float(asked[i]))
+                               for i in np.flatnonzero(~(legs == asked)))
         state = emu.step(cmd)
         if bar is not None:
             bar.update()
@@ -304,9 +332,10 @@ def simulate(
         "platform": _jsonable(platform.geometry),
         "reference": _jsonable(ref.config),
         "emulator": _jsonable(emu.config),
+        "limiter": _jsonable(limiter),
         "leg_min": emu.leg_min, "leg_max": emu.leg_max,
         "versions": {"motioncue": __version__, "numpy": np.__version__,
                      "python": _pyplatform.python_version()},
     }
     return SimulationResult(t=ref.t[:n].copy(), series=series, compute_time=compute, diagnostics=diag,
-                            events=list(emu.events), metadata=metadata)
+                            events=sorted(emu.events + limited, key=lambda e: e.t), metadata=metadata)

@@ -35,6 +35,7 @@ from typing import Any, Literal
 from .._validate import choice, finite_float, positive_float
 from ..cueing.registry import allowed_options, check_nested_option, names
 from ..errors import ConfigError
+from ..limiter import LimiterConfig
 from ..reference import ReferenceConfig
 
 __all__ = [
@@ -412,35 +413,6 @@ class SafetyConfig:
         _bool("safety.auto_start", self.auto_start, source)
         _bool("safety.fade_in", self.fade_in, source)
         _optional_str("safety.state_dir", self.state_dir, "a directory name", source)
-
-
-@dataclass(frozen=True)
-class LimiterConfig:
-    """The final command limiter every leg set-point passes.
-
-    Attributes
-    ----------
-    leg_margin : float
-        Set-points stay within ``[leg_min + margin, leg_max - margin]`` [m].
-    velocity_fraction : float
-        Set-point speed limit as a fraction of the platform's leg speed limit [-].
-    acceleration_fraction : float
-        Set-point acceleration limit as a fraction of the leg acceleration limit [-].
-    """
-
-    leg_margin: float = 0.01
-    velocity_fraction: float = 0.95
-    acceleration_fraction: float = 0.95
-
-    def __post_init__(self):
-        self.validate()
-
-    def validate(self, source: str | None = None) -> None:
-        _set(self, "leg_margin", positive_float("limiter.leg_margin", self.leg_margin, unit="m",
-                                                allow_zero=True, source=source))
-        _set(self, "velocity_fraction", _fraction("limiter.velocity_fraction", self.velocity_fraction, source))
-        _set(self, "acceleration_fraction", _fraction("limiter.acceleration_fraction",
-                                                      self.acceleration_fraction, source))
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,8 @@ from ..reference import ReferenceGenerator
 from .config import ServerConfig
 from .formats import make_adapter
 from .packets import DROP_REASONS, NO_INPUT, Control, PacketDropped, Sample, Status
-from .safety import CommandLimiter, Ramp, Segment, brake_legs, plan_leg_ramp, plan_ramp, smoothstep
+from .safety import (CommandLimiter, Ramp, Segment, brake_legs, limiter_bounds, plan_leg_ramp, plan_ramp,
+                     smoothstep)
 
 __all__ = ["Phase", "TickOutput", "CueingPipeline", "load_platform", "build_mca"]
 
@@ -170,14 +171,8 @@ class CueingPipeline:
         self.adapter = make_adapter(config.input)
         self.reference = ReferenceGenerator(config.reference, dt)
         p = self.platform
-        lim, safety = config.limiter, config.safety
-        limits = p.limits
-        self.leg_lo = float(limits.leg_min) + lim.leg_margin
-        self.leg_hi = float(limits.leg_max) - lim.leg_margin
-        if not self.leg_lo < self.leg_hi:
-            raise ConfigError("limiter.leg_margin", lim.leg_margin, "less than half the leg stroke [m]")
-        self.v_max = float(limits.leg_velocity_max) * lim.velocity_fraction
-        self.a_max = float(limits.leg_acceleration_max) * lim.acceleration_fraction
+        safety = config.safety
+        self.leg_lo, self.leg_hi, self.v_max, self.a_max = limiter_bounds(p, config.limiter)
         self.limiter = CommandLimiter(self.leg_lo, self.leg_hi, self.v_max, self.a_max, dt)
         # 1 mm above the limiter's floor: the park pose's own round-off never touches it
         park = safety.park_leg_length if safety.park_leg_length is not None else self.leg_lo + 1e-3

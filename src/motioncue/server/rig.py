@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .packets import NO_INPUT, Control, PacketDropped, Status, decode_control
-from .safety import CommandLimiter, brake_legs, plan_ramp
+from .safety import CommandLimiter, brake_legs, limiter_bounds, plan_ramp
 
 __all__ = ["RigLimits", "rig_limits", "RigFrame", "RigSession", "parse_pose", "AXES",
            "commissioning_moves", "add_setup_arguments", "apply_setup_arguments", "add_rig_arguments", "run_rig"]
@@ -71,17 +71,12 @@ class RigLimits:
 
 def rig_limits(config, platform) -> RigLimits:
     """The limits :class:`~motioncue.server.pipeline.CueingPipeline` uses for ``config``."""
-    lim, limits = config.limiter, platform.limits
-    lo = float(limits.leg_min) + lim.leg_margin
-    hi = float(limits.leg_max) - lim.leg_margin
-    if not lo < hi:
-        raise ConfigError("limiter.leg_margin", lim.leg_margin, "less than half the leg stroke [m]")
+    lo, hi, v_max, a_max = limiter_bounds(platform, config.limiter)
     park = config.safety.park_leg_length if config.safety.park_leg_length is not None else lo + 1e-3
     if not lo <= park <= hi:
         raise ConfigError("safety.park_leg_length", park,
                           f"a leg length within the limiter's range [{lo:g}, {hi:g}] m")
-    return RigLimits(lo, hi, float(limits.leg_velocity_max) * lim.velocity_fraction,
-                     float(limits.leg_acceleration_max) * lim.acceleration_fraction, np.full(6, float(park)))
+    return RigLimits(lo, hi, v_max, a_max, np.full(6, float(park)))
 
 
 @dataclass(frozen=True)

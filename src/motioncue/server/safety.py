@@ -9,19 +9,11 @@
   monotonically from where it is to its target, so it never leaves the interval between the
   two: the e-stop park, which must not lean on the limiter);
 * :func:`brake_legs` - one sample of e-stop braking: every leg decelerates towards zero speed;
-* :class:`CommandLimiter` - the last thing every set-point passes: it clamps leg lengths into
+* :class:`~motioncue.limiter.CommandLimiter` (from :mod:`motioncue.limiter`, where the offline
+  simulation uses it too) - the last thing every set-point passes: it clamps leg lengths into
   the (margin-reduced) leg range and limits the set-points' speed and acceleration, *whatever*
   the source (MCA, ramp, washout) asked for. Set-points that already satisfy every limit pass
   bit-for-bit unchanged.
-
-The limiter works on the sampled set-point sequence the motion controller receives, with
-backward differences ``v_k = (l_k - l_{k-1}) / dt`` and ``a_k = (v_k - v_{k-1}) / dt``; it
-guarantees ``|v_k| <= v_max``, ``|a_k| <= a_max`` and ``lo <= l_k <= hi`` for every sample,
-which is exactly what a test reading the output packets checks. To keep the range clamp from
-ever needing an infinite deceleration, the speed towards a bound is also limited to what can
-still stop before it: ``v dt + v^2 / (2 a_max) <= d`` for the distance ``d`` left. That set
-is invariant (a leg that satisfies it can always keep satisfying it while braking at
-``a_max``), so the three limits never conflict once they hold.
 """
 
 from __future__ import annotations
@@ -30,10 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..limiter import CommandLimiter, limiter_bounds
 from ..protocol import PlatformCommand
 
 __all__ = ["quintic", "Segment", "Ramp", "plan_ramp", "LegRamp", "plan_leg_ramp", "brake_legs",
-           "CommandLimiter", "smoothstep"]
+           "CommandLimiter", "limiter_bounds", "smoothstep"]
 
 #: Peak |velocity| of the rest-to-rest quintic over distance D in time T is 15/8 D/T ...
 QUINTIC_VELOCITY_PEAK = 15.0 / 8.0
@@ -261,93 +254,3 @@ def brake_legs(legs, leg_rates, deceleration: float, dt: float) -> tuple[np.ndar
     step = deceleration * dt
     v_new = np.where(np.abs(v) <= step, 0.0, v - np.sign(v) * step)
     return np.asarray(legs, dtype=float) + v_new * dt, v_new
-
-
-class CommandLimiter:
-    """Clamp leg set-points to the leg range and limit their speed and acceleration.
-
-    Parameters
-    ----------
-    lo, hi : float
-        Allowed set-point range [m] (the leg range reduced by the margin).
-    v_max : float
-        Set-point speed limit [m/s].
-    a_max : float
-        Set-point acceleration limit [m/s^2].
-    dt : float
-        Sample time [s].
-    """
-
-    def __init__(self, lo: float, hi: float, v_max: float, a_max: float, dt: float):
-        if not lo < hi:
-            raise ValueError(f"limiter range: lo={lo} must be < hi={hi}")
-        self.lo, self.hi = float(lo), float(hi)
-        self.v_max, self.a_max, self.dt = float(v_max), float(a_max), float(dt)
-        self.activations = 0
-        self._legs = np.full(6, 0.5 * (lo + hi))
-        self._rates = np.zeros(6)
-
-    @property
-    def legs(self) -> np.ndarray:
-        """The last set-points [m]."""
-        return self._legs.copy()
-
-    @property
-    def rates(self) -> np.ndarray:
-        """Backward-difference speed of the last set-points [m/s]."""
-        return self._rates.copy()
-
-    def reset(self, legs, rates=None) -> None:
-        """Start from set-points ``legs`` [m] moving at ``rates`` [m/s] (default at rest)."""
-        self._legs = np.asarray(legs, dtype=float).reshape(6).copy()
-        self._rates = np.zeros(6) if rates is None else np.asarray(rates, dtype=float).reshape(6).copy()
-
-    def _speed_window(self) -> tuple[np.ndarray, np.ndarray]:
-        l, v, a, dt = self._legs, self._rates, self.a_max, self.dt
-        # the fastest speed towards a bound that can still stop before it (see module notes)
-        d_hi = np.maximum(self.hi - l, 0.0)
-        d_lo = np.maximum(l - self.lo, 0.0)
-        brake_hi = a * (np.sqrt(dt * dt + 2.0 * d_hi / a) - dt)
-        brake_lo = a * (np.sqrt(dt * dt + 2.0 * d_lo / a) - dt)
-        upper = np.minimum(np.minimum(self.v_max, brake_hi), v + a * dt)
-        lower = np.maximum(np.maximum(-self.v_max, -brake_lo), v - a * dt)
-        return lower, upper
-
-    def apply(self, target) -> tuple[np.ndarray, bool]:
-        """Limit the next set-points.
-
-        Parameters
-        ----------
-        target : array_like, shape (6,)
-            Desired leg lengths [m].
-
-        Returns
-        -------
-        legs : ndarray, shape (6,)
-            The set-points to send; ``target`` itself if it satisfied every limit.
-        limited : bool
-            Whether anything was changed.
-        """
-        target = np.asarray(target, dtype=float).reshape(6)
-        dt = self.dt
-        lower, upper = self._speed_window()
-        v_des = (target - self._legs) / dt
-        ok = (np.all(np.isfinite(target)) and np.all(target >= self.lo) and np.all(target <= self.hi)
-              and np.all(v_des >= lower) and np.all(v_des <= upper))
-        if ok:
-            out = target.copy()
-            limited = False
-        else:
-            v_des = np.where(np.isfinite(v_des), v_des, 0.0)
-            # an empty window only happens from an inconsistent start (e.g. a reset outside the
-            # range): then brake as hard as allowed
-            v = self._rates
-            empty = lower > upper
-            hard = np.where(np.abs(v) <= self.a_max * dt, 0.0, v - np.sign(v) * self.a_max * dt)
-            v_new = np.where(empty, hard, np.clip(v_des, lower, upper))
-            out = np.clip(self._legs + v_new * dt, self.lo, self.hi)
-            limited = True
-            self.activations += 1
-        self._rates = (out - self._legs) / dt
-        self._legs = out
-        return out.copy(), limited
