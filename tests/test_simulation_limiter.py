@@ -104,7 +104,7 @@ def test_a_command_within_the_limits_passes_as_the_same_object(platform):
     lim.reset(np.zeros(6))
     cmd = PlatformCommand(pose=np.array([0.001, 0, 0, 0, 0, 0]), pose_rate=np.array([0.05, 0, 0, 0, 0, 0]))
     out, legs, limited = lim.apply(cmd)
-    assert out is cmd and not limited
+    assert out is cmd and not limited and not lim.changed.any()
     np.testing.assert_allclose(legs, platform.leg_lengths(cmd.pose), rtol=0, atol=1e-15)
 
 
@@ -117,7 +117,7 @@ def test_a_jump_is_limited_and_the_sent_pose_has_the_sent_legs(platform):
     lim.reset(np.zeros(6))
     l0 = np.asarray(platform.leg_lengths(np.zeros(6)))
     out, legs, limited = lim.apply(PlatformCommand.hold(np.array([0.3, 0, 0, 0, 0, 0])))
-    assert limited
+    assert limited and lim.changed.any()
     assert np.max(np.abs(legs - l0)) <= a_max * DT**2 * (1 + 1e-9)
     np.testing.assert_allclose(platform.leg_lengths(out.pose), legs, rtol=0, atol=1e-9)
     # the feed-forward is the set-points' own motion: no leg faster than the limiter's speed
@@ -136,6 +136,8 @@ def test_a_feedforward_beyond_the_limits_is_replaced_by_the_setpoints_own(platfo
     out, legs, limited = lim.apply(cmd)
     assert limited and out is not cmd
     np.testing.assert_array_equal(out.pose, cmd.pose)
+    # heave at 2 m/s moves every leg: each one's feed-forward was changed
+    assert lim.changed.all()
     _, rate, _ = platform.leg_motion(out.pose, out.pose_rate, out.pose_accel)
     assert np.max(np.abs(rate)) <= v_max
 

@@ -207,6 +207,8 @@ class PoseLimiter:
         self._pose = np.zeros(6)
         #: the leg lengths [m] the last command asked for (NaN for a non-finite pose)
         self.target = np.full(6, np.nan)
+        #: the legs whose set-point or feed-forward the last :meth:`apply` changed
+        self.changed = np.zeros(6, dtype=bool)
 
     @property
     def activations(self) -> int:
@@ -233,13 +235,15 @@ class PoseLimiter:
         if not limited:
             lim = self.limiter
             _, leg_rate, leg_accel = self.platform.leg_motion(pose, command.pose_rate, command.pose_accel)
-            if np.max(np.abs(leg_rate)) <= lim.v_max and np.max(np.abs(leg_accel)) <= lim.a_max:
+            over = (np.abs(leg_rate) > lim.v_max) | (np.abs(leg_accel) > lim.a_max)
+            self.changed = over
+            if not over.any():
                 self._pose = pose.copy()
                 return command, legs, False
-            # the set-points comply, their feedforward does not: send them with their own rate
+            # the set-points comply, their feed-forward does not: send them with their own
             lim.activations += 1
-            self.target = legs.copy()
             return self._command(pose, previous_rates), legs, True
+        self.changed = ~(legs == target)
         for guess in (self._pose, np.zeros(6)):
             try:
                 pose = np.asarray(self.platform.forward_kinematics(legs, guess=guess), dtype=float)
@@ -249,6 +253,7 @@ class PoseLimiter:
         else:
             # legs inside the range that no pose reaches: hold the last pose and its legs
             self.limiter.reset(previous)
+            self.changed = np.ones(6, dtype=bool)
             return PlatformCommand.hold(self._pose), previous, True
         return self._command(pose, previous_rates), legs, True
 

@@ -304,9 +304,8 @@ def simulate(
         if guard is not None:
             cmd, legs, was_limited = guard.apply(cmd)
             if was_limited:
-                asked = guard.target
-                limited.extend(LimitEvent(float(ref.t[k]), int(i), "command_limited", float(asked[i]))
-                               for i in np.flatnonzero(~(legs == asked)))
+                limited.extend(LimitEvent(float(ref.t[k]), int(i), "command_limited", float(guard.target[i]))
+                               for i in np.flatnonzero(guard.changed))
         state = emu.step(cmd)
         if bar is not None:
             bar.update()
