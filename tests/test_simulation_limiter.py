@@ -125,21 +125,26 @@ def test_a_jump_is_limited_and_the_sent_pose_has_the_sent_legs(platform):
     assert np.max(np.abs(rate)) <= v_max and np.max(np.abs(accel)) <= a_max * (1 + 1e-6)
 
 
-def test_a_feedforward_beyond_the_limits_is_replaced_by_the_setpoints_own(platform):
+def test_a_feedforward_beyond_the_limits_is_scaled_into_them(platform):
     """The pose is reachable in one sample, but the rate the command feeds forward would
-    drive a leg at 2 m/s (three times the leg speed limit)."""
+    drive every leg at about 2 m/s (three times the leg speed limit), and its acceleration
+    would take them past the acceleration limit: the pose is kept, the rate scaled down to
+    the limiter's speed (the fastest leg exactly at it) and the acceleration into its limit."""
     cfg = LimiterConfig()
-    _, _, v_max, _ = limiter_bounds(platform, cfg)
+    _, _, v_max, a_max = limiter_bounds(platform, cfg)
     lim = PoseLimiter(platform, cfg, DT)
     lim.reset(np.zeros(6))
-    cmd = PlatformCommand(pose=np.zeros(6), pose_rate=np.array([0.0, 0, 2.0, 0, 0, 0]))
+    cmd = PlatformCommand(pose=np.zeros(6), pose_rate=np.array([0.0, 0, 2.0, 0, 0, 0]),
+                          pose_accel=np.array([0.0, 0, 30.0, 0, 0, 0]))
     out, legs, limited = lim.apply(cmd)
-    assert limited and out is not cmd
+    assert limited and out is not cmd and lim.changed.all()
     np.testing.assert_array_equal(out.pose, cmd.pose)
-    # heave at 2 m/s moves every leg: each one's feed-forward was changed
-    assert lim.changed.all()
-    _, rate, _ = platform.leg_motion(out.pose, out.pose_rate, out.pose_accel)
-    assert np.max(np.abs(rate)) <= v_max
+    _, rate, accel = platform.leg_motion(out.pose, out.pose_rate, out.pose_accel)
+    assert np.max(np.abs(rate)) == pytest.approx(v_max, rel=1e-12)
+    assert np.max(np.abs(accel)) == pytest.approx(a_max, rel=1e-9)
+    # scaled, not turned: still pure heave
+    np.testing.assert_allclose(out.pose_rate[[0, 1, 3, 4, 5]], 0.0, atol=1e-15)
+    np.testing.assert_allclose(out.pose_accel[[0, 1, 3, 4, 5]], 0.0, atol=1e-15)
 
 
 def test_a_non_finite_pose_holds_the_legs(platform):

@@ -187,8 +187,9 @@ class PoseLimiter:
 
     The legs of ``command.pose`` (inverse kinematics) go through the limiter. A command whose
     legs satisfy every limit, and whose own rate and acceleration ask no leg for more than the
-    limiter's speed and acceleration, passes unchanged. Otherwise it is replaced by the pose of
-    the limited legs (forward kinematics from the last pose) with the rate and acceleration of
+    limiter's speed and acceleration, passes unchanged. A command whose legs comply but whose
+    rate or acceleration does not keeps its pose, with the rate and then the acceleration
+    scaled down into the limits. Otherwise it is replaced by the pose of the limited legs (forward kinematics from the last pose) with the rate and acceleration of
     the limited set-points themselves (the parabola through the last three, continued over the
     next sample): a servo that feeds the command's rate and acceleration forward is never asked
     for more than the set-points.
@@ -237,12 +238,12 @@ class PoseLimiter:
             _, leg_rate, leg_accel = self.platform.leg_motion(pose, command.pose_rate, command.pose_accel)
             over = (np.abs(leg_rate) > lim.v_max) | (np.abs(leg_accel) > lim.a_max)
             self.changed = over
+            self._pose = pose.copy()
             if not over.any():
-                self._pose = pose.copy()
                 return command, legs, False
-            # the set-points comply, their feed-forward does not: send them with their own
+            # the set-points comply, their feed-forward does not: scale it into the limits
             lim.activations += 1
-            return self._command(pose, previous_rates), legs, True
+            return self._scaled_feedforward(command, leg_rate), legs, True
         self.changed = ~(legs == target)
         for guess in (self._pose, np.zeros(6)):
             try:
@@ -256,6 +257,25 @@ class PoseLimiter:
             self.changed = np.ones(6, dtype=bool)
             return PlatformCommand.hold(self._pose), previous, True
         return self._command(pose, previous_rates), legs, True
+
+    def _scaled_feedforward(self, command: PlatformCommand, leg_rate: np.ndarray) -> PlatformCommand:
+        """``command`` with its rate scaled down until no leg is faster than ``v_max``, and its
+        acceleration until none accelerates harder than ``a_max`` (leg rates are linear in the
+        pose rate, leg accelerations affine in the pose acceleration); the acceleration is
+        dropped where the rate's own centripetal part already exceeds it."""
+        lim, p = self.limiter, self.platform
+        pose = np.asarray(command.pose, dtype=float)
+        peak = float(np.max(np.abs(leg_rate)))
+        rate = np.asarray(command.pose_rate, dtype=float) * min(1.0, lim.v_max / peak if peak > 0 else 1.0)
+        accel = np.asarray(command.pose_accel, dtype=float)
+        zero = np.zeros(6)
+        c = np.asarray(p.leg_motion(pose, rate, zero)[2], dtype=float)
+        d = np.asarray(p.leg_motion(pose, rate, accel)[2], dtype=float) - c
+        # the largest s in [0, 1] with |c + s d| <= a_max on every leg
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(d > 0, (lim.a_max - c) / d, np.where(d < 0, (-lim.a_max - c) / d, np.inf))
+        s = float(np.clip(np.min(room), 0.0, 1.0))
+        return PlatformCommand(pose=pose, pose_rate=rate, pose_accel=accel * s)
 
     def _command(self, pose: np.ndarray, previous_rates: np.ndarray) -> PlatformCommand:
         # the parabola through the last three set-points, continued over the next sample: with
