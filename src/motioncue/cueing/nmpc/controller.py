@@ -549,7 +549,9 @@ class NonlinearMPC:
         decelerating at :data:`LEG_ACCEL_SHARE` of the servo's limit, ``l + v |v| / (2 a)``.
         The plan keeps the legs in range through soft rows, which another soft row (a
         perceived-rotation band) can outweigh. :meth:`_leg_speed_bound` skips the exact check
-        away from the limits."""
+        away from the limits. Only a leg moving outwards can fail: one already past the line
+        but at rest or moving back in passes (it used to fail, so a command that took it back
+        in was replaced by braking)."""
         a = self._leg_accel_cap
         lo, hi = self._predictor_caps[0:2]
         room = float(min(np.min(legs) - lo, hi - np.max(legs)))
@@ -558,7 +560,7 @@ class NonlinearMPC:
             return True
         v = self.platform.leg_motion(end, rate_end, np.zeros(6))[1]
         stop = legs + v * np.abs(v) / (2.0 * a)
-        return bool(np.all(stop >= lo) and np.all(stop <= hi))
+        return not bool(np.any((stop < lo) & (v < 0.0)) or np.any((stop > hi) & (v > 0.0)))
 
     def _braking(self, pose, rate) -> np.ndarray:
         """The pose acceleration that brings the whole pose rate to rest along its direction,
