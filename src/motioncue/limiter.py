@@ -72,11 +72,12 @@ class LimiterConfig:
         object.__setattr__(self, "acceleration_fraction",
                            _fraction("limiter.acceleration_fraction", self.acceleration_fraction, source))
 
+
 def limiter_bounds(platform, config) -> tuple[float, float, float, float]:
     """The :class:`CommandLimiter`'s ``(lo, hi, v_max, a_max)`` for ``platform`` [m, m, m/s,
     m/s^2]: the leg range reduced by ``config.leg_margin`` and the leg speed and acceleration
     limits times ``config.velocity_fraction`` and ``config.acceleration_fraction``
-    (a :class:`~motioncue.server.config.LimiterConfig`).
+    (a :class:`LimiterConfig`).
 
     Raises
     ------
