@@ -39,6 +39,14 @@ def positive_float(field: str, value: Any, *, unit: str = "", allow_zero: bool =
     return out
 
 
+def fraction(field: str, value: Any, *, source: str | None = None) -> float:
+    """Return ``value`` as a finite float in (0, 1] or raise :class:`ConfigError`."""
+    out = finite_float(field, value, source=source)
+    if not 0.0 < out <= 1.0:
+        raise ConfigError(field, value, "a fraction in (0, 1]", source)
+    return out
+
+
 def positive_int(field: str, value: Any, *, minimum: int = 1, maximum: int | None = None,
                  why: str = "", source: str | None = None) -> int:
     """Return ``value`` as an int >= ``minimum`` (and <= ``maximum``, ``why`` saying what the

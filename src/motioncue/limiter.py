@@ -23,22 +23,14 @@ is invariant (a leg that satisfies it can always keep satisfying it while brakin
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from ._validate import finite_float, positive_float
+from ._validate import fraction, positive_float
 from .errors import ConfigError, ConvergenceError, WorkspaceError
 from .protocol import PlatformCommand
 
 __all__ = ["LimiterConfig", "limiter_bounds", "CommandLimiter", "PoseLimiter"]
-
-
-def _fraction(name: str, value: Any, source: str | None) -> float:
-    out = finite_float(name, value, source=source)
-    if not 0.0 < out <= 1.0:
-        raise ConfigError(name, value, "a fraction in (0, 1]", source)
-    return out
 
 
 @dataclass(frozen=True)
@@ -68,9 +60,9 @@ class LimiterConfig:
         object.__setattr__(self, "leg_margin", positive_float("limiter.leg_margin", self.leg_margin, unit="m",
                                                               allow_zero=True, source=source))
         object.__setattr__(self, "velocity_fraction",
-                           _fraction("limiter.velocity_fraction", self.velocity_fraction, source))
+                           fraction("limiter.velocity_fraction", self.velocity_fraction, source=source))
         object.__setattr__(self, "acceleration_fraction",
-                           _fraction("limiter.acceleration_fraction", self.acceleration_fraction, source))
+                           fraction("limiter.acceleration_fraction", self.acceleration_fraction, source=source))
 
 
 def limiter_bounds(platform, config) -> tuple[float, float, float, float]:

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from .._validate import choice, finite_float, positive_float
+from .._validate import choice, finite_float, fraction, positive_float
 from ..cueing.registry import allowed_options, check_nested_option, names
 from ..errors import ConfigError
 from ..limiter import LimiterConfig
@@ -105,13 +105,6 @@ def _bool(name: str, value: Any, source: str | None) -> bool:
     if not isinstance(value, bool):
         raise ConfigError(name, value, "true or false", source)
     return value
-
-
-def _fraction(name: str, value: Any, source: str | None) -> float:
-    out = finite_float(name, value, source=source)
-    if not 0.0 < out <= 1.0:
-        raise ConfigError(name, value, "a fraction in (0, 1]", source)
-    return out
 
 
 def _vec3(name: str, value: Any, unit: str, source: str | None) -> tuple[float, float, float]:
@@ -409,7 +402,7 @@ class SafetyConfig:
                                                          unit="m", source=source))
         for name in ("ramp_velocity_fraction", "ramp_acceleration_fraction", "estop_deceleration_fraction",
                      "estop_park_velocity_fraction"):
-            _set(self, name, _fraction(f"safety.{name}", getattr(self, name), source))
+            _set(self, name, fraction(f"safety.{name}", getattr(self, name), source=source))
         _bool("safety.auto_start", self.auto_start, source)
         _bool("safety.fade_in", self.fade_in, source)
         _optional_str("safety.state_dir", self.state_dir, "a directory name", source)
