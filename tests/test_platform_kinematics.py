@@ -217,3 +217,14 @@ def test_wrong_wrt_and_pose_shape(p):
         p.jacobian(np.zeros(6), wrt="euler")
     with pytest.raises(InputDataError, match="pose"):
         p.leg_lengths(np.zeros(5))
+
+
+def test_acceleration_scale_is_the_largest_scale_within_the_cap():
+    """Hand-derived: with a0 = (1, -2, 0) and a1 = (3, -6, 0.5), |a0 + s (a1 - a0)| <= 4 holds
+    up to s = 1.5, 0.5 and 8 on the three legs, so 0.5; clipped to [0, 1] otherwise."""
+    from motioncue.platform.kinematics import acceleration_scale
+
+    assert acceleration_scale([1.0, -2.0, 0.0], [3.0, -6.0, 0.5], 4.0) == pytest.approx(0.5, rel=1e-15)
+    assert acceleration_scale([1.0, -2.0], [2.0, -3.0], 4.0) == 1.0          # within the cap
+    assert acceleration_scale([5.0, 0.0], [6.0, 0.0], 4.0) == 0.0            # a0 alone beyond it
+    assert acceleration_scale([0.0, 0.0], [0.0, 0.0], 4.0) == 1.0            # no acceleration

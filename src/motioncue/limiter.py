@@ -28,6 +28,7 @@ import numpy as np
 
 from ._validate import fraction, positive_float
 from .errors import ConfigError, ConvergenceError, WorkspaceError
+from .platform.kinematics import acceleration_scale
 from .protocol import PlatformCommand
 
 __all__ = ["LimiterConfig", "limiter_bounds", "CommandLimiter", "PoseLimiter"]
@@ -261,13 +262,8 @@ class PoseLimiter:
         peak = float(np.max(np.abs(leg_rate)))
         rate = np.asarray(command.pose_rate, dtype=float) * min(1.0, lim.v_max / peak if peak > 0 else 1.0)
         accel = np.asarray(command.pose_accel, dtype=float)
-        zero = np.zeros(6)
-        c = np.asarray(p.leg_motion(pose, rate, zero)[2], dtype=float)
-        d = np.asarray(p.leg_motion(pose, rate, accel)[2], dtype=float) - c
-        # the largest s in [0, 1] with |c + s d| <= a_max on every leg
-        with np.errstate(divide="ignore", invalid="ignore"):
-            room = np.where(d > 0, (lim.a_max - c) / d, np.where(d < 0, (-lim.a_max - c) / d, np.inf))
-        s = float(np.clip(np.min(room), 0.0, 1.0))
+        s = acceleration_scale(p.leg_motion(pose, rate, np.zeros(6))[2], p.leg_motion(pose, rate, accel)[2],
+                               lim.a_max)
         return PlatformCommand(pose=pose, pose_rate=rate, pose_accel=accel * s)
 
     def _command(self, pose: np.ndarray, previous_rates: np.ndarray) -> PlatformCommand:

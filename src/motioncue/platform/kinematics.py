@@ -41,6 +41,7 @@ __all__ = [
     "leg_rates",
     "leg_accelerations",
     "leg_motion",
+    "acceleration_scale",
     "pose_motion_from_leg_motion",
     "pose_rate_from_leg_rates",
     "pose_accel_from_leg_accels",
@@ -212,6 +213,21 @@ def leg_accelerations(base_joints, platform_joints, p0_neutral, pose, pose_rate,
         Pose [m, rad], its rate [m/s, rad/s] and its second derivative [m/s^2, rad/s^2].
     """
     return leg_motion(base_joints, platform_joints, p0_neutral, pose, pose_rate, pose_accel)[2]
+
+
+def acceleration_scale(a0, a1, cap: float) -> float:
+    """The largest ``s`` in [0, 1] with ``|a0 + s (a1 - a0)| <= cap`` on every leg.
+
+    At a fixed pose and pose rate the leg accelerations are affine in the pose acceleration:
+    ``a0`` at none, ``a1`` at the full ``pose_accel`` (:func:`leg_accelerations`), so ``s
+    pose_accel`` is the command scaled until no leg exceeds ``cap`` [m/s^2]. It is 0 where the
+    velocity terms ``a0`` alone already exceed ``cap``.
+    """
+    a0 = np.asarray(a0, dtype=float)
+    d = np.asarray(a1, dtype=float) - a0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.where(d > 0, (cap - a0) / d, np.where(d < 0, (-cap - a0) / d, np.inf))
+    return float(np.clip(np.min(room), 0.0, 1.0))
 
 
 def leg_motion(base_joints, platform_joints, p0_neutral, pose, pose_rate,

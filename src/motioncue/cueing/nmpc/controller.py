@@ -47,6 +47,7 @@ import numpy as np
 
 from ..._acados import SolverStatus
 from ...errors import ConfigError
+from ...platform.kinematics import acceleration_scale
 from ...protocol import CueingInput, PlatformCommand, PlatformState
 from .config import NMPCConfig
 from .model import NMPCModel
@@ -590,10 +591,7 @@ class NonlinearMPC:
             return accel
         self.counters["accel_limited"] += 1
         a0 = self.platform.leg_motion(pose, rate, np.zeros(6))[2]
-        d = a1 - a0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            room = np.where(d > 0, (cap - a0) / d, np.where(d < 0, (-cap - a0) / d, np.inf))
-        return accel * float(np.clip(np.min(room), 0.0, 1.0))
+        return accel * acceleration_scale(a0, a1, cap)
 
     def _leg_speed_bound(self, rate) -> float:
         """An upper bound on every leg's speed [m/s] at pose rate ``rate``: the platform
