@@ -205,11 +205,6 @@ class PoseLimiter:
         #: the legs whose set-point or feed-forward the last :meth:`apply` changed
         self.changed = np.zeros(6, dtype=bool)
 
-    @property
-    def activations(self) -> int:
-        """How many commands were changed."""
-        return self.limiter.activations
-
     def reset(self, pose) -> None:
         """Start at rest at ``pose``."""
         self._pose = np.asarray(pose, dtype=float).reshape(6).copy()
@@ -222,21 +217,22 @@ class PoseLimiter:
         they are.
         """
         pose = np.asarray(command.pose, dtype=float)
-        target = np.asarray(self.platform.leg_lengths(pose), dtype=float) if np.all(np.isfinite(pose)) \
-            else np.full(6, np.nan)
+        if np.all(np.isfinite(pose)):
+            target, leg_rate, leg_accel = (np.asarray(x, dtype=float) for x in self.platform.leg_motion(
+                pose, command.pose_rate, command.pose_accel))
+        else:
+            target = leg_rate = leg_accel = np.full(6, np.nan)
         self.target = target
-        previous, previous_rates = self.limiter.legs, self.limiter.rates
-        legs, limited = self.limiter.apply(target)
+        lim = self.limiter
+        previous, previous_rates = lim.legs, lim.rates
+        legs, limited = lim.apply(target)
         if not limited:
-            lim = self.limiter
-            _, leg_rate, leg_accel = self.platform.leg_motion(pose, command.pose_rate, command.pose_accel)
             over = (np.abs(leg_rate) > lim.v_max) | (np.abs(leg_accel) > lim.a_max)
             self.changed = over
             self._pose = pose.copy()
             if not over.any():
                 return command, legs, False
             # the set-points comply, their feed-forward does not: scale it into the limits
-            lim.activations += 1
             return self._scaled_feedforward(command, leg_rate), legs, True
         self.changed = ~(legs == target)
         for guess in (self._pose, np.zeros(6)):
