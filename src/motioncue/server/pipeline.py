@@ -45,8 +45,7 @@ from ..reference import ReferenceGenerator
 from .config import ServerConfig
 from .formats import make_adapter
 from .packets import DROP_REASONS, NO_INPUT, Control, PacketDropped, Sample, Status
-from .safety import (CommandLimiter, Ramp, Segment, brake_legs, limiter_bounds, plan_leg_ramp, plan_ramp,
-                     smoothstep)
+from .safety import CommandLimiter, Ramp, Segment, brake_legs, plan_leg_ramp, plan_ramp, rig_limits, smoothstep
 
 __all__ = ["Phase", "TickOutput", "CueingPipeline", "load_platform", "build_mca"]
 
@@ -172,14 +171,10 @@ class CueingPipeline:
         self.reference = ReferenceGenerator(config.reference, dt)
         p = self.platform
         safety = config.safety
-        self.leg_lo, self.leg_hi, self.v_max, self.a_max = limiter_bounds(p, config.limiter)
+        limits = rig_limits(config, p)
+        self.leg_lo, self.leg_hi, self.v_max, self.a_max = limits.leg_lo, limits.leg_hi, limits.v_max, limits.a_max
         self.limiter = CommandLimiter(self.leg_lo, self.leg_hi, self.v_max, self.a_max, dt)
-        # 1 mm above the limiter's floor: the park pose's own round-off never touches it
-        park = safety.park_leg_length if safety.park_leg_length is not None else self.leg_lo + 1e-3
-        if not self.leg_lo <= park <= self.leg_hi:
-            raise ConfigError("safety.park_leg_length", park,
-                              f"a leg length within the limiter's range [{self.leg_lo:g}, {self.leg_hi:g}] m")
-        self.park_legs = np.full(6, float(park))
+        self.park_legs = limits.park_legs
         self.park_pose = np.asarray(p.forward_kinematics(self.park_legs, guess=np.zeros(6)), dtype=float)
         self.neutral_legs = np.asarray(p.leg_lengths(np.zeros(6)), dtype=float)
         self.emulator = None

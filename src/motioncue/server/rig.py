@@ -39,44 +39,13 @@ import numpy as np
 
 from ..errors import ConfigError
 from .packets import NO_INPUT, Control, PacketDropped, Status, decode_control
-from .safety import CommandLimiter, brake_legs, limiter_bounds, plan_ramp
+from .safety import CommandLimiter, RigLimits, brake_legs, plan_ramp, rig_limits
 
 __all__ = ["RigLimits", "rig_limits", "RigFrame", "RigSession", "parse_pose", "AXES",
            "commissioning_moves", "add_setup_arguments", "apply_setup_arguments", "add_rig_arguments", "run_rig"]
 
 #: Pose axes in pose order (what ``test`` moves, one after the other).
 AXES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-
-
-@dataclass(frozen=True)
-class RigLimits:
-    """The server's set-point limits for one platform and configuration.
-
-    Attributes
-    ----------
-    leg_lo, leg_hi : float
-        Limiter range ``[leg_min + margin, leg_max - margin]`` [m].
-    v_max, a_max : float
-        Limiter speed and acceleration limits [m/s], [m/s^2].
-    park_legs : ndarray, shape (6,)
-        Park set-points [m] (``safety.park_leg_length`` or ``leg_lo + 1 mm``).
-    """
-
-    leg_lo: float
-    leg_hi: float
-    v_max: float
-    a_max: float
-    park_legs: np.ndarray
-
-
-def rig_limits(config, platform) -> RigLimits:
-    """The limits :class:`~motioncue.server.pipeline.CueingPipeline` uses for ``config``."""
-    lo, hi, v_max, a_max = limiter_bounds(platform, config.limiter)
-    park = config.safety.park_leg_length if config.safety.park_leg_length is not None else lo + 1e-3
-    if not lo <= park <= hi:
-        raise ConfigError("safety.park_leg_length", park,
-                          f"a leg length within the limiter's range [{lo:g}, {hi:g}] m")
-    return RigLimits(lo, hi, v_max, a_max, np.full(6, float(park)))
 
 
 @dataclass(frozen=True)

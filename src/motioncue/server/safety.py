@@ -9,6 +9,8 @@
   monotonically from where it is to its target, so it never leaves the interval between the
   two: the e-stop park, which must not lean on the limiter);
 * :func:`brake_legs` - one sample of e-stop braking: every leg decelerates towards zero speed;
+* :func:`rig_limits` - the limiter's range, speed and acceleration and the park set-points for
+  a server configuration (the pipeline's and ``motioncue rig``'s, one computation);
 * :class:`~motioncue.limiter.CommandLimiter` (from :mod:`motioncue.limiter`, where the offline
   simulation uses it too) - the last thing every set-point passes: it clamps leg lengths into
   the (margin-reduced) leg range and limits the set-points' speed and acceleration, *whatever*
@@ -22,11 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..limiter import CommandLimiter, limiter_bounds
 from ..protocol import PlatformCommand
 
 __all__ = ["quintic", "Segment", "Ramp", "plan_ramp", "LegRamp", "plan_leg_ramp", "brake_legs",
-           "CommandLimiter", "limiter_bounds", "smoothstep"]
+           "CommandLimiter", "limiter_bounds", "RigLimits", "rig_limits", "smoothstep"]
 
 #: Peak |velocity| of the rest-to-rest quintic over distance D in time T is 15/8 D/T ...
 QUINTIC_VELOCITY_PEAK = 15.0 / 8.0
@@ -254,3 +257,36 @@ def brake_legs(legs, leg_rates, deceleration: float, dt: float) -> tuple[np.ndar
     step = deceleration * dt
     v_new = np.where(np.abs(v) <= step, 0.0, v - np.sign(v) * step)
     return np.asarray(legs, dtype=float) + v_new * dt, v_new
+
+
+@dataclass(frozen=True)
+class RigLimits:
+    """The server's set-point limits for one platform and configuration.
+
+    Attributes
+    ----------
+    leg_lo, leg_hi : float
+        Limiter range ``[leg_min + margin, leg_max - margin]`` [m].
+    v_max, a_max : float
+        Limiter speed and acceleration limits [m/s], [m/s^2].
+    park_legs : ndarray, shape (6,)
+        Park set-points [m] (``safety.park_leg_length`` or ``leg_lo + 1 mm``).
+    """
+
+    leg_lo: float
+    leg_hi: float
+    v_max: float
+    a_max: float
+    park_legs: np.ndarray
+
+
+def rig_limits(config, platform) -> RigLimits:
+    """The limits :class:`~motioncue.server.pipeline.CueingPipeline` and ``motioncue rig`` use
+    for ``config`` (a :class:`~motioncue.server.config.ServerConfig`)."""
+    lo, hi, v_max, a_max = limiter_bounds(platform, config.limiter)
+    # 1 mm above the limiter's floor: the park pose's own round-off never touches it
+    park = config.safety.park_leg_length if config.safety.park_leg_length is not None else lo + 1e-3
+    if not lo <= park <= hi:
+        raise ConfigError("safety.park_leg_length", park,
+                          f"a leg length within the limiter's range [{lo:g}, {hi:g}] m")
+    return RigLimits(lo, hi, v_max, a_max, np.full(6, float(park)))
